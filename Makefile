@@ -1,0 +1,26 @@
+# Two commands on a fresh machine:  make demo   and   make test
+VENV ?= .venv
+OUT ?= demo_out
+
+.PHONY: setup setup-dev demo test test-fast bench clean
+
+setup:
+	@scripts/setup.sh runtime
+
+setup-dev:
+	@scripts/setup.sh dev
+
+demo: setup
+	$(VENV)/bin/softdrone demo --out $(OUT) --overwrite
+
+test: setup-dev
+	$(VENV)/bin/python -m pytest -n 2 --timeout 900 tests
+
+test-fast: setup-dev
+	$(VENV)/bin/python -m pytest -n 2 -m "not slow" tests
+
+bench: setup-dev
+	$(VENV)/bin/python benchmarks/run_all.py
+
+clean:
+	rm -rf $(OUT) .pytest_cache

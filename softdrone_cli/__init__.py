@@ -1,0 +1,1 @@
+"""The ``softdrone`` command line (Typer). Thin: parse options, call a stage, print."""

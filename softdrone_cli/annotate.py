@@ -1,0 +1,10 @@
+"""`softdrone annotate`: Rosbags with a checkerboard -> COCO keypoint dataset (inspect, calibrate, label, run, synth)."""
+
+import typer
+
+from . import annotate_synth, annotate_run, annotate_label
+
+app = typer.Typer(help="Rosbags with a checkerboard -> COCO keypoint dataset (inspect, calibrate, label, run, synth).", no_args_is_help=True)
+
+for _module in (annotate_synth, annotate_run, annotate_label,):
+    _module.register(app)

@@ -1,0 +1,10 @@
+"""`softdrone fly`: Grasp missions: perception, simulator, PX4, gripper optimisation."""
+
+import typer
+
+from . import fly_perceive, fly_sim, fly_px4, fly_gripper
+
+app = typer.Typer(help="Grasp missions: perception, simulator, PX4, gripper optimisation.", no_args_is_help=True)
+
+for _module in (fly_perceive, fly_sim, fly_px4, fly_gripper,):
+    _module.register(app)
