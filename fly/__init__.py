@@ -1,0 +1,1 @@
+"""The fly stage: onboard grasp missions (perception, planning, control, vehicles, gripper)."""
