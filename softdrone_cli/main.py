@@ -11,8 +11,12 @@ import logging
 import sys
 import traceback
 
-import click
 import typer
+
+try:  # typer >= 0.20 vendors click
+    from typer._click import exceptions as click_exc
+except ImportError:  # pragma: no cover - older typer uses click itself
+    from click import exceptions as click_exc
 
 from softdrone_core.errors import SoftdroneError
 
@@ -52,14 +56,16 @@ def run_cli(argv: list[str] | None = None) -> int:
     try:
         rv = app(args=args, prog_name="softdrone", standalone_mode=False)
         return int(rv) if isinstance(rv, int) else 0
-    except click.exceptions.Exit as exc:
+    except typer.Exit as exc:
         return int(exc.exit_code)
-    except click.exceptions.Abort:
+    except typer.Abort:
         print("aborted", file=sys.stderr)
         return 130
-    except click.ClickException as exc:  # usage errors: exit 2
+    except click_exc.ClickException as exc:  # usage errors: exit 2
+        if type(exc).__name__ == "NoArgsIsHelpError":  # a group without a command: help was shown
+            return 0 if not args else 2
         exc.show()
-        return 2 if exc.exit_code == 2 else int(exc.exit_code)
+        return int(exc.exit_code)
     except SoftdroneError as exc:
         if VERBOSE["on"]:
             traceback.print_exc()

@@ -48,6 +48,14 @@ def bbox_from_keypoints(uv_px: np.ndarray, vis: np.ndarray, width: int, height: 
     return [float(x0), float(y0), float(x1 - x0), float(y1 - y0)]
 
 
+def oks_sigmas(num_keypoints: int, sigma: float = 0.05) -> np.ndarray:
+    """Per-keypoint OKS sigmas for COCOeval (pycocotools defaults to the 17 person sigmas).
+
+    Set ``COCOeval.params.kpt_oks_sigmas = oks_sigmas(K)`` for our K-keypoint objects.
+    """
+    return np.full(int(num_keypoints), float(sigma))
+
+
 def coco_category(obj: ObjectModel) -> dict:
     return {
         "id": 1, "name": obj.name, "supercategory": "object",
