@@ -1,0 +1,298 @@
+"""Keypoint-model metadata (schema ``softdrone.model/1``) and the inference runtime.
+
+``softdrone train export`` writes the network (``model.onnx``, ``model.ts``
+TorchScript, ``model.engine`` TensorRT) and beside it ``model.json``; the
+flight stage reads only these files, through :class:`KeypointModel`, and never
+imports the ``train`` package. This module needs numpy + cv2 and, depending
+on the backend, onnxruntime or torch.
+
+``model.json`` fields::
+
+    schema            "softdrone.model/1"
+    architecture      "resnet18_baseline_att" (trt_pose)
+    object            object name (e.g. "medkit")
+    keypoint_names    [C names], the cmap channel order
+    skeleton          [[a, b], ...] 0-based links; the paf has 2 channels per link
+    input_size        [W, H] of the network input (e.g. [912, 256])
+    crop              "bottom_half" | "full": rule for images of another size
+    pixel_map         PixelMap.to_dict(): crop + resize from the ORIGINAL camera
+                      frame (src_size) to the network input (dst_size)
+    mean, std         per-channel RGB normalisation of the [0, 1] image
+    stride            4: network input pixels per cmap pixel
+    cmap_threshold    0.1: minimum peak value of a detection (trt_pose default)
+    refine_window     5: side of the sub-pixel refinement window (cmap pixels)
+    upsample_channels head width (256 in the paper configuration)
+    cmap_channels, paf_channels
+    files             {"onnx": "model.onnx", "torchscript": "model.ts",
+                       "tensorrt": "model.engine"} (only the ones exported),
+                      relative to the JSON's folder
+    onnx_input, onnx_outputs  tensor names ("input"; "cmap", "paf")
+    source            {"run": ..., "checkpoint": ..., "epoch": ...} (provenance)
+
+Pixel conventions are those of :mod:`softdrone_core.camera` (0-based, (0, 0) at
+the centre of the top-left pixel). A cmap pixel ``(j, i)`` covers network input
+pixels ``stride*j .. stride*j + stride - 1``; its centre is at input pixel
+``(j + 0.5) * stride - 0.5`` (trt_pose's normalised ``(j + 0.5) / W`` convention).
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+
+from .camera import PixelMap
+from .errors import InputError
+
+SCHEMA = "softdrone.model/1"
+ARCHITECTURE = "resnet18_baseline_att"
+IMAGENET_MEAN = (0.485, 0.456, 0.406)  # trt_pose / torchvision ImageNet statistics
+IMAGENET_STD = (0.229, 0.224, 0.225)
+CROPS = ("bottom_half", "full")
+METADATA_FILE = "model.json"
+
+
+def make_pixel_map(crop: str, src_size: tuple[int, int], input_size: tuple[int, int]) -> PixelMap:
+    """The crop rule (``bottom_half`` as the paper, or ``full``) for an image of ``src_size``."""
+    w, h = int(src_size[0]), int(src_size[1])
+    dst = (int(input_size[0]), int(input_size[1]))
+    if crop == "bottom_half":
+        return PixelMap.bottom_half(w, h, dst)
+    if crop == "full":
+        return PixelMap((w, h), (0, 0, w, h), dst)
+    raise InputError(f"unknown crop '{crop}'; known: {', '.join(CROPS)}")
+
+
+@dataclass(frozen=True)
+class ModelMetadata:
+    """The contents of ``model.json`` (see the module docstring)."""
+
+    object: str
+    keypoint_names: tuple[str, ...]
+    skeleton: tuple[tuple[int, int], ...]
+    input_size: tuple[int, int]
+    pixel_map: PixelMap
+    crop: str = "bottom_half"
+    mean: tuple[float, float, float] = IMAGENET_MEAN
+    std: tuple[float, float, float] = IMAGENET_STD
+    stride: int = 4
+    cmap_threshold: float = 0.1   # trt_pose default
+    refine_window: int = 5        # trt_pose default
+    upsample_channels: int = 256
+    files: dict[str, str] = field(default_factory=dict)
+    architecture: str = ARCHITECTURE
+    onnx_input: str = "input"
+    onnx_outputs: tuple[str, str] = ("cmap", "paf")
+    source: dict[str, Any] = field(default_factory=dict)
+    schema: str = SCHEMA
+
+    @property
+    def cmap_channels(self) -> int:
+        return len(self.keypoint_names)
+
+    @property
+    def paf_channels(self) -> int:
+        return 2 * len(self.skeleton)
+
+    def to_dict(self) -> dict:
+        return {
+            "schema": self.schema, "architecture": self.architecture, "object": self.object,
+            "keypoint_names": list(self.keypoint_names), "skeleton": [list(s) for s in self.skeleton],
+            "input_size": list(self.input_size), "crop": self.crop, "pixel_map": self.pixel_map.to_dict(),
+            "mean": list(self.mean), "std": list(self.std), "stride": self.stride,
+            "cmap_threshold": self.cmap_threshold, "refine_window": self.refine_window,
+            "upsample_channels": self.upsample_channels, "cmap_channels": self.cmap_channels,
+            "paf_channels": self.paf_channels, "files": dict(self.files), "onnx_input": self.onnx_input,
+            "onnx_outputs": list(self.onnx_outputs), "source": dict(self.source),
+        }
+
+    @staticmethod
+    def from_dict(d: dict, source: str = "<model.json>") -> "ModelMetadata":
+        if d.get("schema") != SCHEMA:
+            raise InputError(f"{source}: expected schema '{SCHEMA}', got {d.get('schema')!r}")
+        if d.get("architecture") != ARCHITECTURE:
+            raise InputError(f"{source}: unsupported architecture {d.get('architecture')!r}; expected '{ARCHITECTURE}'")
+        try:
+            return ModelMetadata(
+                object=str(d["object"]), keypoint_names=tuple(d["keypoint_names"]),
+                skeleton=tuple((int(a), int(b)) for a, b in d["skeleton"]),
+                input_size=(int(d["input_size"][0]), int(d["input_size"][1])),
+                pixel_map=PixelMap.from_dict(d["pixel_map"]), crop=str(d.get("crop", "bottom_half")),
+                mean=tuple(float(x) for x in d["mean"]), std=tuple(float(x) for x in d["std"]),  # type: ignore[arg-type]
+                stride=int(d["stride"]), cmap_threshold=float(d["cmap_threshold"]),
+                refine_window=int(d["refine_window"]), upsample_channels=int(d.get("upsample_channels", 256)),
+                files={str(k): str(v) for k, v in d.get("files", {}).items()},
+                onnx_input=str(d.get("onnx_input", "input")),
+                onnx_outputs=tuple(d.get("onnx_outputs", ("cmap", "paf"))),  # type: ignore[arg-type]
+                source=dict(d.get("source", {})),
+            )
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise InputError(f"{source}: bad model metadata: {type(exc).__name__}: {exc}") from None
+
+    def with_files(self, **files: str) -> "ModelMetadata":
+        return replace(self, files={**self.files, **files})
+
+    def pixel_map_for(self, width: int, height: int) -> PixelMap:
+        """The stored pixel map, or the crop rule applied to an image of another size."""
+        if tuple(self.pixel_map.src_size) == (width, height):
+            return self.pixel_map
+        return make_pixel_map(self.crop, (width, height), self.input_size)
+
+
+def save_metadata(path: str | pathlib.Path, meta: ModelMetadata) -> pathlib.Path:
+    from .io import write_json
+
+    return write_json(path, meta.to_dict())
+
+
+def load_metadata(path: str | pathlib.Path) -> tuple[ModelMetadata, pathlib.Path]:
+    """Read ``model.json`` (or a run dir holding one); returns (metadata, path of the JSON)."""
+    p = resolve_metadata_path(path)
+    try:
+        d = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: not valid JSON ({exc})") from None
+    return ModelMetadata.from_dict(d, str(p)), p
+
+
+def resolve_metadata_path(path: str | pathlib.Path) -> pathlib.Path:
+    p = pathlib.Path(path)
+    if p.is_dir():
+        p = p / METADATA_FILE
+    if not p.is_file():
+        raise InputError(f"{p}: model metadata not found (export the run first: softdrone train export RUN --format onnx)")
+    return p
+
+
+# ---------------------------------------------------------------------------
+def normalize_image(rgb_net: np.ndarray, mean, std) -> np.ndarray:
+    """uint8 HxWx3 RGB (network size) -> float32 (3, H, W), ``(x / 255 - mean) / std``."""
+    x = rgb_net.astype(np.float32) * (1.0 / 255.0)
+    x = (x - np.asarray(mean, dtype=np.float32)) / np.asarray(std, dtype=np.float32)
+    return np.ascontiguousarray(x.transpose(2, 0, 1))
+
+
+def parse_cmap(cmap: np.ndarray, threshold: float = 0.1, window: int = 5, stride: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Best peak per channel, refined to sub-pixel; (uv_net (C, 2) NaN when missing, confidence (C,)).
+
+    As trt_pose: the channel maximum must exceed ``threshold``; its position is
+    refined by the centroid of the (non-negative) cmap values in a ``window`` x
+    ``window`` neighbourhood (truncated at the border, not reflected). Coordinates
+    are network-input pixels (``stride`` input pixels per cmap pixel). The
+    confidence is the peak value (also for channels below the threshold); a
+    missing keypoint is NaN, never a fake (0, 0).
+    """
+    c = np.asarray(cmap, dtype=np.float32)
+    if c.ndim != 3:
+        raise ValueError(f"cmap must be (C, H, W), got shape {c.shape}")
+    C, H, W = c.shape
+    flat = c.reshape(C, -1)
+    idx = np.argmax(flat, axis=1)
+    conf = flat[np.arange(C), idx].astype(float)
+    uv = np.full((C, 2), np.nan)
+    r = max(int(window) // 2, 0)
+    for k in np.nonzero(conf > threshold)[0]:
+        i, j = divmod(int(idx[k]), W)
+        i0, i1, j0, j1 = max(i - r, 0), min(i + r + 1, H), max(j - r, 0), min(j + r + 1, W)
+        w = np.clip(c[k, i0:i1, j0:j1], 0.0, None).astype(float)
+        tot = w.sum()
+        if tot <= 0:
+            jj, ii = float(j), float(i)
+        else:
+            jj = float((w.sum(axis=0) * np.arange(j0, j1)).sum() / tot)
+            ii = float((w.sum(axis=1) * np.arange(i0, i1)).sum() / tot)
+        uv[k] = ((jj + 0.5) * stride - 0.5, (ii + 0.5) * stride - 0.5)
+    return uv, conf
+
+
+# ---------------------------------------------------------------------------
+BACKENDS = ("onnxruntime", "torch")
+
+
+def _onnx_runner(path: pathlib.Path, meta: ModelMetadata, threads: int | None) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    try:
+        import onnxruntime as ort
+    except ImportError:
+        raise InputError("backend 'onnxruntime' needs the onnxruntime package (pip install onnxruntime)") from None
+    opts = ort.SessionOptions()
+    if threads:
+        opts.intra_op_num_threads = int(threads)
+    providers = [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()]
+    sess = ort.InferenceSession(str(path), sess_options=opts, providers=providers)
+    names = list(meta.onnx_outputs)
+
+    def run(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cmap, paf = sess.run(names, {meta.onnx_input: x})
+        return cmap, paf
+
+    return run
+
+
+def _torch_runner(path: pathlib.Path, meta: ModelMetadata, threads: int | None) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    import torch
+
+    if threads:
+        torch.set_num_threads(int(threads))
+    dev = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    module = torch.jit.load(str(path), map_location=dev).eval()
+
+    def run(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        with torch.inference_mode():
+            cmap, paf = module(torch.from_numpy(x).to(dev))
+        return cmap.float().cpu().numpy(), paf.float().cpu().numpy()
+
+    return run
+
+
+_RUNNERS = {"onnxruntime": ("onnx", _onnx_runner), "torch": ("torchscript", _torch_runner)}
+
+
+class KeypointModel:
+    """An exported detector: ``KeypointModel.load(run_dir).detect(rgb) -> (uv_px, confidence)``."""
+
+    def __init__(self, meta: ModelMetadata, runner: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], backend: str):
+        self.meta = meta
+        self.backend = backend
+        self._run = runner
+
+    @staticmethod
+    def load(path: str | pathlib.Path, backend: str = "onnxruntime", threads: int | None = None) -> "KeypointModel":
+        """Load from ``model.json`` or a run dir; ``backend``: onnxruntime (model.onnx) or torch (TorchScript)."""
+        if backend not in _RUNNERS:
+            raise InputError(f"unknown keypoint-model backend '{backend}'; known: {', '.join(BACKENDS)}")
+        meta, json_path = load_metadata(path)
+        kind, make = _RUNNERS[backend]
+        rel = meta.files.get(kind)
+        if not rel or not (json_path.parent / rel).is_file():
+            raise InputError(
+                f"{json_path}: no {kind} file for backend '{backend}' (have: {', '.join(meta.files) or 'none'}); "
+                f"run: softdrone train export RUN --format {'onnx' if kind == 'onnx' else kind}"
+            )
+        return KeypointModel(meta, make(json_path.parent / rel, meta, threads), backend)
+
+    @property
+    def keypoint_names(self) -> tuple[str, ...]:
+        return self.meta.keypoint_names
+
+    def preprocess(self, rgb: np.ndarray) -> tuple[np.ndarray, PixelMap]:
+        """Full camera frame (uint8 HxWx3 RGB) -> network tensor (3, h, w) float32 and its pixel map."""
+        img = np.asarray(rgb)
+        if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+            raise InputError(f"detect expects a uint8 HxWx3 RGB image, got {img.dtype} {img.shape}")
+        pm = self.meta.pixel_map_for(img.shape[1], img.shape[0])
+        return normalize_image(pm.apply_image(img, cv2.INTER_AREA), self.meta.mean, self.meta.std), pm
+
+    def infer(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Raw network outputs for a batch (N, 3, h, w) float32 -> (cmap (N, C, h/4, w/4), paf)."""
+        return self._run(np.ascontiguousarray(x, dtype=np.float32))
+
+    def detect(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Keypoints in ORIGINAL image pixels (K, 2), NaN where missing, and confidence (K,)."""
+        x, pm = self.preprocess(rgb)
+        cmap, _ = self.infer(x[None])
+        uv_net, conf = parse_cmap(cmap[0], self.meta.cmap_threshold, self.meta.refine_window, self.meta.stride)
+        return pm.inverse(uv_net), conf
