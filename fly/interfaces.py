@@ -1,0 +1,315 @@
+"""The seams of the onboard loop: vehicle, camera, gripper and target tracker.
+
+The grasp mission (:mod:`fly.mission`) talks only to these protocols, so the
+same mission flies the in-process simulator (:mod:`fly.sim_vehicle`) and a PX4
+autopilot over MAVLink. Everything here is transport-neutral: world ENU, body
+FLU, seconds on the flight clock (the simulator's clock in lockstep runs, the
+monotonic clock on hardware). NED/FRD appear only inside the PX4 adapter.
+
+Implementations register a factory by name (``VEHICLES``, ``CAMERAS``,
+``GRIPPERS``); an unknown name fails with the list of known ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Generic, Protocol, TypeVar, runtime_checkable
+
+import numpy as np
+
+from softdrone_core.camera import PinholeCamera
+from softdrone_core.errors import FlightError, FlightInputError
+from softdrone_core.transforms import SE3
+
+
+def _vec(x: Any, n: int = 3) -> np.ndarray:
+    a = np.array(x, dtype=float).reshape(n)
+    a.setflags(write=False)
+    return a
+
+
+# ---------------------------------------------------------------------------
+# Value types
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class VehicleState:
+    """The vehicle's state at ``t_s`` (flight clock): position/velocity in world ENU,
+    attitude ``q_wxyz`` of body FLU in world, body rates ``omega_body`` (rad/s, FLU)."""
+
+    t_s: float
+    p_world: np.ndarray
+    v_world: np.ndarray
+    q_wxyz: np.ndarray
+    omega_body: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    armed: bool = False
+    in_air: bool = False
+    landed: bool = True
+    mode: str = "unknown"  # backend's flight mode name (sim: "offboard", PX4: "OFFBOARD", "POSCTL", ...)
+    position_valid: bool = True
+    battery_fraction: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p_world", _vec(self.p_world))
+        object.__setattr__(self, "v_world", _vec(self.v_world))
+        q = np.array(self.q_wxyz, dtype=float).reshape(4)
+        n = np.linalg.norm(q)
+        q = q / n if n > 0 else q
+        q.setflags(write=False)
+        object.__setattr__(self, "q_wxyz", q)
+        object.__setattr__(self, "omega_body", _vec(self.omega_body))
+
+    @property
+    def T_world_body(self) -> SE3:
+        return SE3.from_quat_wxyz(self.q_wxyz, self.p_world)
+
+    @property
+    def yaw_rad(self) -> float:
+        return self.T_world_body.yaw()
+
+    def is_finite(self) -> bool:
+        return bool(
+            np.isfinite(self.t_s)
+            and np.all(np.isfinite(self.p_world))
+            and np.all(np.isfinite(self.v_world))
+            and np.all(np.isfinite(self.q_wxyz))
+        )
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """A full-state setpoint for the position controller (PX4 offboard: position +
+    velocity + acceleration + yaw). World ENU; yaw about world z (0 = east, CCW)."""
+
+    t_s: float
+    p_world: np.ndarray
+    v_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    a_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    yaw_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("p_world", "v_world", "a_world"):
+            object.__setattr__(self, name, _vec(getattr(self, name)))
+        object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
+        object.__setattr__(self, "yaw_rate_rad_s", float(self.yaw_rate_rad_s))
+
+    @staticmethod
+    def hold(t_s: float, p_world: Any, yaw_rad: float) -> "Setpoint":
+        """Hover at ``p_world`` with heading ``yaw_rad``."""
+        return Setpoint(t_s, p_world, yaw_rad=yaw_rad)
+
+    def is_finite(self) -> bool:
+        return bool(
+            np.isfinite(self.t_s)
+            and np.all(np.isfinite(self.p_world))
+            and np.all(np.isfinite(self.v_world))
+            and np.all(np.isfinite(self.a_world))
+            and np.isfinite(self.yaw_rad)
+            and np.isfinite(self.yaw_rate_rad_s)
+        )
+
+
+@dataclass(frozen=True)
+class VehicleHealth:
+    """Failsafe flags of the vehicle; the mission aborts when :meth:`problems` is non-empty."""
+
+    link_ok: bool = True  # autopilot heartbeat / simulator alive
+    estimate_ok: bool = True  # position estimate valid and fresh
+    battery_ok: bool = True
+    offboard_ok: bool = True  # vehicle accepts our setpoints (False: pilot took over / failsafe)
+    failsafe: bool = False  # the autopilot runs its own failsafe
+    messages: tuple[str, ...] = ()  # backend-specific detail, shown in the abort reason
+
+    def problems(self) -> list[str]:
+        out = [name for name, ok in (("link lost", self.link_ok), ("estimate invalid", self.estimate_ok),
+                                     ("battery low", self.battery_ok), ("offboard lost", self.offboard_ok)) if not ok]
+        if self.failsafe:
+            out.append("autopilot failsafe")
+        return out + list(self.messages)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems()
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One camera frame at ``t_s``.
+
+    ``rgb`` (H, W, 3) uint8 and ``depth_m`` (H, W) float32 (aligned to the colour
+    camera, 0 = no depth) are None where the backend does not render (the
+    simulator's default oracle camera). ``T_cam_obj_true`` is the true object
+    pose in the optical frame, set only by simulated/virtual cameras: the oracle
+    keypoint source projects the object's keypoints with it; it is None on a real
+    camera and never used by anything but the oracle.
+    """
+
+    t_s: float
+    camera: PinholeCamera
+    T_body_camera: SE3
+    rgb: np.ndarray | None = None
+    depth_m: np.ndarray | None = None
+    T_cam_obj_true: SE3 | None = None
+    frame_id: int = 0
+
+
+@dataclass(frozen=True)
+class TargetEstimate:
+    """The target's estimated pose at ``t_s`` (world ENU): ``T_world_obj`` and, for a
+    moving target, linear velocity ``v_world`` and yaw rate ``omega_world`` (rad/s)."""
+
+    t_s: float
+    T_world_obj: SE3
+    v_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    omega_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cov_position_m2: np.ndarray | None = None  # 3x3 position covariance (m^2)
+    t_last_measurement_s: float | None = None  # stamp of the newest measurement behind it
+
+    @property
+    def position_sigma_m(self) -> float:
+        """sqrt of the largest position variance (inf when unknown)."""
+        if self.cov_position_m2 is None:
+            return float("inf")
+        return float(np.sqrt(max(np.max(np.linalg.eigvalsh(np.asarray(self.cov_position_m2))), 0.0)))
+
+
+def estimate_field(est: Any, *names: str, default: Any = None) -> Any:
+    """Read the first present attribute of an estimate (adapter over slightly different estimate types)."""
+    for n in names:
+        if hasattr(est, n):
+            return getattr(est, n)
+    return default
+
+
+# ---------------------------------------------------------------------------
+# Protocols
+# ---------------------------------------------------------------------------
+@runtime_checkable
+class Vehicle(Protocol):
+    """A multirotor that tracks full-state setpoints (simulator or PX4 offboard)."""
+
+    def now(self) -> float:
+        """Flight clock (s)."""
+
+    def state(self) -> VehicleState:
+        """Latest state *estimate* (VIO or motion capture) - what the mission flies on."""
+
+    def ground_truth(self) -> VehicleState | None:
+        """True state (simulator / motion capture in the loop); None where unknown (hardware)."""
+
+    def arm(self) -> None:
+        """Arm the motors; raise :class:`FlightError` when refused (after retries)."""
+
+    def disarm(self) -> None:
+        """Disarm (only when landed)."""
+
+    def takeoff(self, height_m: float, timeout_s: float = 10.0) -> None:
+        """Take off vertically to ``height_m`` above the current position and return when
+        airborne and within 10 cm of it; raise :class:`FlightError` on timeout."""
+
+    def send_setpoint(self, sp: Setpoint) -> None:
+        """Track ``sp`` until the next one. The mission checks every setpoint before; the
+        backend streams the latest one at its own rate where the autopilot needs it."""
+
+    def hold(self) -> None:
+        """Stop following the mission: hover where the vehicle is (hand back control)."""
+
+    def land(self, timeout_s: float = 30.0) -> bool:
+        """Land where the vehicle is; return True once landed (and disarmed)."""
+
+    def wait(self, dt_s: float) -> None:
+        """Let ``dt_s`` of flight time pass (simulator: advance in lockstep; hardware:
+        sleep while the setpoint stream continues)."""
+
+    def health(self) -> VehicleHealth:
+        """Failsafe flags (link, estimate, battery, offboard)."""
+
+    def close(self) -> None:
+        """Release the link / simulator."""
+
+
+@runtime_checkable
+class Camera(Protocol):
+    """A colour(+depth) camera on the vehicle."""
+
+    def read(self, t_s: float) -> CameraFrame | None:
+        """The newest frame at or before ``t_s`` not returned yet, or None (no new frame)."""
+
+
+@runtime_checkable
+class Gripper(Protocol):
+    """The soft gripper: named states (``observation``, ``pre_grasp``, ``closed``) whose
+    winch angles come from the gripper states file (:mod:`fly.gripper_states`)."""
+
+    @property
+    def state(self) -> str | None:
+        """Last acknowledged state (None before the first)."""
+
+    def set_state(self, name: str, timeout_s: float = 0.5) -> bool:
+        """Command a state; True when the gripper acknowledged it within ``timeout_s``.
+        An unknown name raises :class:`FlightInputError`."""
+
+    def winch_angles_rad(self) -> tuple[float, float]:
+        """Current (front, rear) winch angles, for the log."""
+
+
+@runtime_checkable
+class TargetTracker(Protocol):
+    """Turns camera frames into a target estimate (perception's ``TargetEstimator``, or
+    motion capture of the target)."""
+
+    def update(self, frame: CameraFrame | None, T_world_body: SE3) -> Any:
+        """Feed one frame (None: nothing new); returns the new estimate or None."""
+
+    def predict(self, t_s: float) -> Any:
+        """Estimate extrapolated to ``t_s``, or None before the first measurement."""
+
+
+# ---------------------------------------------------------------------------
+# Registries
+# ---------------------------------------------------------------------------
+T = TypeVar("T")
+
+
+class Registry(Generic[T]):
+    """Named factories of one kind of part; unknown names list the known ones."""
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self._factories: dict[str, Callable[..., T]] = {}
+
+    def register(self, name: str) -> Callable[[Callable[..., T]], Callable[..., T]]:
+        def deco(factory: Callable[..., T]) -> Callable[..., T]:
+            if name in self._factories and self._factories[name] is not factory:
+                raise ValueError(f"{self.kind} '{name}' registered twice")
+            self._factories[name] = factory
+            return factory
+
+        return deco
+
+    def names(self) -> list[str]:
+        return sorted(self._factories)
+
+    def create(self, name: str, **kwargs: Any) -> T:
+        try:
+            factory = self._factories[name]
+        except KeyError:
+            raise FlightInputError(
+                f"unknown {self.kind} '{name}'; known: {', '.join(self.names()) or '(none registered)'}"
+            ) from None
+        return factory(**kwargs)
+
+
+VEHICLES: Registry[Vehicle] = Registry("vehicle")
+CAMERAS: Registry[Camera] = Registry("camera")
+GRIPPERS: Registry[Gripper] = Registry("gripper")
+
+
+class GripperError(FlightError):
+    """The gripper did not acknowledge a command."""
+
+
+__all__ = [
+    "VehicleState", "Setpoint", "VehicleHealth", "CameraFrame", "TargetEstimate", "Vehicle", "Camera", "Gripper",
+    "TargetTracker", "Registry", "VEHICLES", "CAMERAS", "GRIPPERS", "GripperError", "estimate_field",
+]
