@@ -17,9 +17,11 @@ from typing import Any, Callable, Generic, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-from softdrone_core.camera import PinholeCamera
 from softdrone_core.errors import FlightError, FlightInputError
 from softdrone_core.transforms import SE3
+
+# Camera frames and target estimates are perception's value types (one definition each).
+from .perception.types import CameraFrame, TargetEstimate
 
 
 def _vec(x: Any, n: int = 3) -> np.ndarray:
@@ -85,18 +87,23 @@ class Setpoint:
     v_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
     a_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
     yaw_rad: float = 0.0
-    yaw_rate_rad_s: float = 0.0
+    yaw_rate: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("p_world", "v_world", "a_world"):
             object.__setattr__(self, name, _vec(getattr(self, name)))
         object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
-        object.__setattr__(self, "yaw_rate_rad_s", float(self.yaw_rate_rad_s))
+        object.__setattr__(self, "yaw_rate", float(self.yaw_rate))
 
     @staticmethod
     def hold(t_s: float, p_world: Any, yaw_rad: float) -> "Setpoint":
         """Hover at ``p_world`` with heading ``yaw_rad``."""
         return Setpoint(t_s, p_world, yaw_rad=yaw_rad)
+
+    @staticmethod
+    def from_flat(t_s: float, sp: Any) -> "Setpoint":
+        """From the planner/controller's flat-output setpoint (``fly.planner.types.Setpoint``)."""
+        return Setpoint(t_s, sp.p_world, sp.v_world, sp.a_world, sp.yaw_rad, sp.yaw_rate)
 
     def is_finite(self) -> bool:
         return bool(
@@ -105,7 +112,7 @@ class Setpoint:
             and np.all(np.isfinite(self.v_world))
             and np.all(np.isfinite(self.a_world))
             and np.isfinite(self.yaw_rad)
-            and np.isfinite(self.yaw_rate_rad_s)
+            and np.isfinite(self.yaw_rate)
         )
 
 
@@ -130,55 +137,6 @@ class VehicleHealth:
     @property
     def ok(self) -> bool:
         return not self.problems()
-
-
-@dataclass(frozen=True)
-class CameraFrame:
-    """One camera frame at ``t_s``.
-
-    ``rgb`` (H, W, 3) uint8 and ``depth_m`` (H, W) float32 (aligned to the colour
-    camera, 0 = no depth) are None where the backend does not render (the
-    simulator's default oracle camera). ``T_cam_obj_true`` is the true object
-    pose in the optical frame, set only by simulated/virtual cameras: the oracle
-    keypoint source projects the object's keypoints with it; it is None on a real
-    camera and never used by anything but the oracle.
-    """
-
-    t_s: float
-    camera: PinholeCamera
-    T_body_camera: SE3
-    rgb: np.ndarray | None = None
-    depth_m: np.ndarray | None = None
-    T_cam_obj_true: SE3 | None = None
-    frame_id: int = 0
-
-
-@dataclass(frozen=True)
-class TargetEstimate:
-    """The target's estimated pose at ``t_s`` (world ENU): ``T_world_obj`` and, for a
-    moving target, linear velocity ``v_world`` and yaw rate ``omega_world`` (rad/s)."""
-
-    t_s: float
-    T_world_obj: SE3
-    v_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    omega_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    cov_position_m2: np.ndarray | None = None  # 3x3 position covariance (m^2)
-    t_last_measurement_s: float | None = None  # stamp of the newest measurement behind it
-
-    @property
-    def position_sigma_m(self) -> float:
-        """sqrt of the largest position variance (inf when unknown)."""
-        if self.cov_position_m2 is None:
-            return float("inf")
-        return float(np.sqrt(max(np.max(np.linalg.eigvalsh(np.asarray(self.cov_position_m2))), 0.0)))
-
-
-def estimate_field(est: Any, *names: str, default: Any = None) -> Any:
-    """Read the first present attribute of an estimate (adapter over slightly different estimate types)."""
-    for n in names:
-        if hasattr(est, n):
-            return getattr(est, n)
-    return default
 
 
 # ---------------------------------------------------------------------------
@@ -258,10 +216,10 @@ class TargetTracker(Protocol):
     """Turns camera frames into a target estimate (perception's ``TargetEstimator``, or
     motion capture of the target)."""
 
-    def update(self, frame: CameraFrame | None, T_world_body: SE3) -> Any:
-        """Feed one frame (None: nothing new); returns the new estimate or None."""
+    def update(self, frame: CameraFrame, T_world_body: SE3) -> TargetEstimate | None:
+        """Feed one frame taken at body pose ``T_world_body``; the new estimate or None."""
 
-    def predict(self, t_s: float) -> Any:
+    def predict(self, t_s: float) -> TargetEstimate | None:
         """Estimate extrapolated to ``t_s``, or None before the first measurement."""
 
 
@@ -311,5 +269,5 @@ class GripperError(FlightError):
 
 __all__ = [
     "VehicleState", "Setpoint", "VehicleHealth", "CameraFrame", "TargetEstimate", "Vehicle", "Camera", "Gripper",
-    "TargetTracker", "Registry", "VEHICLES", "CAMERAS", "GRIPPERS", "GripperError", "estimate_field",
+    "TargetTracker", "Registry", "VEHICLES", "CAMERAS", "GRIPPERS", "GripperError",
 ]
