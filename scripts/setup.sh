@@ -27,7 +27,9 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv "$VENV"
   "$VENV/bin/python" -m pip install -q --upgrade pip
 fi
-PIP=("$VENV/bin/python" -m pip install -q)
+# pip's notes about this machine's local package mirrors are noise to a user: filter them out.
+pip_install() { "$VENV/bin/python" -m pip install -q --disable-pip-version-check "$@" 2> >(grep -v -e 'is ignored: it is neither' >&2); }
+PIP=(pip_install)
 
 # torch: take the CPU build when no torch is present (an unpinned torch resolves to a multi-GB CUDA build).
 if ! "$VENV/bin/python" -c 'import torch' >/dev/null 2>&1; then
