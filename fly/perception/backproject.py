@@ -1,0 +1,75 @@
+"""Detected keypoints + aligned depth -> 3D points in the camera optical frame.
+
+Depth per keypoint is the median of the valid depth values in a small window
+around the keypoint's pixel (robust to the holes and flying pixels at object
+edges); depth that is missing, not finite, or outside the camera's
+``[depth_min_m, depth_max_m]`` drops the keypoint (NaN row). The 3D point is
+``PinholeCamera.backproject`` (undistortion included).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from softdrone_core.camera import PinholeCamera
+
+
+def depth_at_pixels(depth_m: np.ndarray, uv_px: np.ndarray, window_px: int = 2,
+                    depth_min_m: float = 0.0, depth_max_m: float = np.inf) -> np.ndarray:
+    """Median valid depth (m) in a ``(2w+1)^2`` window around each pixel; NaN where none is valid.
+
+    ``depth_m`` is (H, W) metres aligned with the pixels; 0, NaN and values
+    outside ``[depth_min_m, depth_max_m]`` count as invalid. Pixels outside the
+    image or NaN give NaN.
+    """
+    D = np.asarray(depth_m)
+    if D.ndim != 2:
+        raise ValueError(f"depth image must be (H, W), got shape {D.shape}")
+    uv = np.atleast_2d(np.asarray(uv_px, dtype=float))
+    H, W = D.shape
+    out = np.full(len(uv), np.nan)
+    ok = np.isfinite(uv).all(axis=1)
+    if not ok.any():
+        return out
+    u = np.rint(uv[ok, 0]).astype(int)
+    v = np.rint(uv[ok, 1]).astype(int)
+    r = int(window_px)
+    off = np.arange(-r, r + 1)
+    uu = u[:, None, None] + off[None, None, :]          # (K, 1, w)
+    vv = v[:, None, None] + off[None, :, None]          # (K, w, 1)
+    inside = (uu >= 0) & (uu < W) & (vv >= 0) & (vv < H)
+    patch = D[np.clip(vv, 0, H - 1), np.clip(uu, 0, W - 1)].astype(float)
+    valid = inside & np.isfinite(patch) & (patch > 0) & (patch >= depth_min_m) & (patch <= depth_max_m)
+    patch = np.where(valid, patch, np.nan).reshape(len(u), -1)
+    has = valid.reshape(len(u), -1).any(axis=1)
+    med = np.full(len(u), np.nan)
+    if has.any():
+        med[has] = np.nanmedian(patch[has], axis=1)
+    out[ok] = med
+    return out
+
+
+def backproject_keypoints(camera: PinholeCamera, uv_px: np.ndarray, depth_image_m: np.ndarray | None = None,
+                          depth_m: np.ndarray | None = None, window_px: int = 2) -> np.ndarray:
+    """Keypoints (K, 2) -> points (K, 3) in the optical frame, NaN rows for dropped keypoints.
+
+    Give either an aligned depth image (``depth_image_m``) or per-keypoint depth
+    measurements (``depth_m`` (K,), e.g. the oracle's); the image wins if both
+    are given. Per-keypoint depths outside the camera's range are dropped too.
+    """
+    uv = np.atleast_2d(np.asarray(uv_px, dtype=float))
+    if depth_image_m is not None:
+        z = depth_at_pixels(depth_image_m, uv, window_px, camera.depth_min_m, camera.depth_max_m)
+    elif depth_m is not None:
+        z = np.asarray(depth_m, dtype=float).reshape(-1)
+        if len(z) != len(uv):
+            raise ValueError(f"depth_m has {len(z)} values for {len(uv)} keypoints")
+        with np.errstate(invalid="ignore"):
+            z = np.where((z >= camera.depth_min_m) & (z <= camera.depth_max_m), z, np.nan)
+    else:
+        raise ValueError("backproject_keypoints needs a depth image or per-keypoint depths")
+    keep = np.isfinite(uv).all(axis=1) & np.isfinite(z)
+    p = np.full((len(uv), 3), np.nan)
+    if keep.any():
+        p[keep] = camera.backproject(uv[keep], z[keep])
+    return p
