@@ -1,0 +1,95 @@
+"""Mission configuration (frozen dataclasses; YAML via :func:`softdrone_core.config.load_config`).
+
+Defaults: "paper" = Ubellacker et al. (main text / supplementary), "original
+code" = the authors' released mission code as described in the issue, "ours" =
+chosen here for the simulator and documented as such.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from softdrone_core.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class GeofenceConfig:
+    """Axis-aligned box in world ENU (m) that no setpoint and no estimate may leave."""
+
+    min_m: tuple[float, float, float] = (-8.0, -8.0, 0.0)  # ours: a 16 m x 16 m flight area
+    max_m: tuple[float, float, float] = (8.0, 8.0, 4.0)  # ours: 4 m ceiling
+    max_speed_m_s: float = 4.5  # ours: above the paper's fastest grasp (3 m/s) + margin
+    max_accel_m_s2: float = 12.0  # ours: the setpoint guard's "absurd" limit, not the planner's
+    max_setpoint_jump_m: float = 1.5  # a setpoint this far from the estimate is refused as absurd (ours)
+
+    def __post_init__(self) -> None:
+        if any(lo >= hi for lo, hi in zip(self.min_m, self.max_m)):
+            raise ConfigError(f"geofence: min_m {list(self.min_m)} must be below max_m {list(self.max_m)} on every axis")
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Where the drone hovers to find the target (relative to the target prior)."""
+
+    distance_m: tuple[float, float] = (1.9, 2.4)  # horizontal range from the prior (ours: 35 deg camera pitch)
+    bearing_deg: tuple[float, float] = (-15.0, 15.0)  # offset from the grasp approach direction (ours)
+    height_m: tuple[float, float] = (1.3, 1.6)  # above the target (ours)
+    never_seen_timeout_s: float = 8.0  # no estimate at all -> abort "target never seen" (ours)
+    converge_timeout_s: float = 15.0  # no converged estimate -> abort (ours)
+    converge_radius_m: float = 1.25  # issue 7 / original code: estimate within 1.25 m of the prior
+    converge_window_s: float = 1.0  # estimate steady over this window ... (ours)
+    converge_tolerance_m: float = 0.03  # ... within this spread (ours)
+    min_measurements: int = 5  # accepted measurements before convergence can be declared (ours)
+
+
+@dataclass(frozen=True)
+class ApproachConfig:
+    """Aligned start on the grasp axis, settling, and the grasp timing."""
+
+    start_distance_m: float | None = None  # back along the grasp axis; None: 1.5 s of flight + 1 m (ours)
+    start_height_m: float = 0.5  # above the grasp point (ours)
+    transit_speed_m_s: float = 1.0  # peak speed of point-to-point moves (ours)
+    settle_s: float = 1.0  # hover at the start before planning (ours)
+    settle_tolerance_m: float = 0.08  # estimate within this of the start ... (ours)
+    settle_speed_m_s: float = 0.1  # ... and slower than this (ours)
+    settle_timeout_s: float = 8.0
+    pre_grasp_lead_s: float = 1.0  # switch observation -> pre-grasp this long before t_g (ours)
+    grasp_trigger_distance_m: float = 0.0  # close when the estimate is this far before the grasp point (original code triggers on distance)
+    grasp_trigger_timeout_s: float = 0.3  # ... or this long after the planned grasp time, whichever first (ours)
+    impulse_enabled: bool = True  # post-grasp vertical feed-forward (original code option)
+    impulse_accel_m_s2: float = 2.0  # ours: ~ payload weight share of a 1.3 kg vehicle
+    impulse_duration_s: float = 0.3  # ours
+    hover_s: float = 2.0  # terminal hover before landing (ours)
+    land_timeout_s: float = 30.0
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Abort limits."""
+
+    vehicle_estimate_stale_s: float = 0.2  # vehicle estimate older than this -> abort (ours; PX4 uses ~0.5 s)
+    target_estimate_stale_s: float = 1.0  # target estimate age limit while it is still needed (ours)
+    max_tracking_error_m: float = 0.6  # |setpoint - estimate| during the mission (ours)
+    abort_action: Literal["land", "hold"] = "land"  # after an abort in the air (issue 8: configurable)
+    abort_hold_s: float = 1.0  # hover this long before landing after an abort (ours)
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    control_rate_hz: float = 50.0  # setpoint rate; PX4 offboard needs >= 2 Hz, issue 8 asks >= 50 Hz
+    takeoff_height_m: float = 1.2  # ours
+    takeoff_timeout_s: float = 10.0
+    grasp_offset_m: float | None = None  # grasp point above the target; None: the planner's default (21.5 cm)
+    geofence: GeofenceConfig = field(default_factory=GeofenceConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    approach: ApproachConfig = field(default_factory=ApproachConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    log_rate_hz: float = 50.0  # state/setpoint records per second in the flight log
+
+    def __post_init__(self) -> None:
+        for name in ("control_rate_hz", "log_rate_hz", "takeoff_height_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"mission: field '{name}': expected a positive number, got {v}")

@@ -1,0 +1,506 @@
+"""The grasp mission as a state machine over the :mod:`fly.interfaces` protocols.
+
+takeoff -> observe (fly to a randomised observation point, wait for a converged
+target estimate within 1.25 m of the prior) -> align (fly to the aligned start on
+the grasp axis) -> settle -> plan -> execute (gripper: observation -> pre-grasp
+-> closed when the *estimated* position passes the trigger distance; optional
+post-grasp vertical feed-forward) -> hover -> land.
+
+Every control tick goes through :meth:`GraspMission._tick`: health, estimate
+freshness, geofence and tracking error are checked, camera frames are fed to the
+tracker, and the setpoint passes :func:`fly.mission.guard.check_setpoint` - the
+only path to ``vehicle.send_setpoint``. Any problem raises :class:`MissionAbort`
+with a one-line reason; the mission then holds and lands, and the reason is
+logged. Time is ``vehicle.now()`` only, so the same code flies PX4 (issue 8).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field, replace
+from enum import Enum
+
+import numpy as np
+
+from softdrone_core.errors import FlightError
+from softdrone_core.objects import ObjectModel
+from softdrone_core.transforms import SE3
+
+from ..interfaces import Camera, Gripper, Setpoint, TargetEstimate, TargetTracker, Vehicle, VehicleState
+from ..planner.types import FlatState, TargetState
+from . import geometry as geo
+from .config import MissionConfig
+from .guard import check_setpoint, outside_fence
+from .moves import plan_move
+from .planning import GraspPlanner, GraspTrajectory, PlanningError
+from .recorder import MissionRecorder
+
+DEFAULT_GRASP_OFFSET_M = 0.215  # issue 7: grasp point 21.5 cm above the target
+
+
+class Phase(str, Enum):
+    TAKEOFF = "takeoff"
+    OBSERVE = "observe"
+    ALIGN = "align"
+    SETTLE = "settle"
+    PLAN = "plan"
+    EXECUTE = "execute"
+    HOVER = "hover"
+    LAND = "land"
+    DONE = "done"
+
+
+class MissionAbort(FlightError):
+    """The mission stopped early; the message is the logged reason."""
+
+
+@dataclass(frozen=True)
+class TargetPrior:
+    """Where the operator says the target roughly is (world ENU); yaw if known."""
+
+    p_world: np.ndarray
+    yaw_rad: float | None = None
+
+
+@dataclass(frozen=True)
+class MissionResult:
+    """What happened. ``completed``: every phase ran and the vehicle landed without an abort."""
+
+    completed: bool
+    reason: str  # "" when completed, else the abort reason
+    phase: str  # the phase the mission ended (or aborted) in
+    landed: bool
+    t_start_s: float
+    t_end_s: float
+    t_plan_s: float | None = None
+    t_grasp_planned_s: float | None = None
+    t_close_s: float | None = None  # gripper close command
+    close_trigger: str | None = None  # "distance" | "time"
+    target_at_plan: SE3 | None = None
+    grasp_point_at_close: np.ndarray | None = None
+    events: tuple[tuple[float, str, dict], ...] = field(default_factory=tuple)
+
+
+def _estimate_to_state(est: TargetEstimate, static: bool) -> TargetState:
+    if static:
+        T = est.T_world_object
+        return TargetState(SE3.from_yaw(T.yaw(), T.t), t_s=est.stamp_s)
+    return TargetState(est.T_world_object, est.v_world, est.omega_world, t_s=est.stamp_s)
+
+
+class GraspMission:
+    """One grasp mission. ``run()`` flies it and returns a :class:`MissionResult`.
+
+    ``camera`` may be None when the tracker gets its measurements elsewhere
+    (motion capture of the target); ``track_target`` keeps the target estimate
+    live during the grasp (moving targets) instead of freezing it at planning.
+    """
+
+    def __init__(self, vehicle: Vehicle, gripper: Gripper, tracker: TargetTracker, planner: GraspPlanner,
+                 object_model: ObjectModel, prior: TargetPrior, speed_m_s: float, config: MissionConfig | None = None,
+                 camera: Camera | None = None, recorder: MissionRecorder | None = None,
+                 rng: np.random.Generator | None = None, track_target: bool = False) -> None:
+        if not (math.isfinite(speed_m_s) and speed_m_s > 0):
+            raise ValueError(f"grasp speed must be a positive number of m/s, got {speed_m_s}")
+        self.vehicle, self.gripper, self.tracker, self.planner = vehicle, gripper, tracker, planner
+        self.camera = camera
+        self.obj = object_model
+        self.prior = prior
+        self.speed = float(speed_m_s)
+        self.cfg = config or MissionConfig()
+        self.rec = recorder or MissionRecorder(None)
+        self.rng = rng or np.random.default_rng(0)
+        self.track_target = track_target
+        self.dt = 1.0 / self.cfg.control_rate_hz
+        self.offset_m = self.cfg.grasp_offset_m if self.cfg.grasp_offset_m is not None else DEFAULT_GRASP_OFFSET_M
+        self.phase = Phase.TAKEOFF
+        self._sp: Setpoint | None = None
+        self._est: TargetEstimate | None = None
+        self._t_last_meas: float | None = None
+        self._history: deque[TargetEstimate] = deque()
+        self._flip = False
+        self._info: dict = {}
+        self._check_tracking = False
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> MissionResult:
+        v = self.vehicle
+        t_start = v.now()
+        reason = ""
+        landed = False
+        try:
+            self._takeoff()
+            self._observe()
+            self._align()
+            self._settle()
+            traj, target = self._plan()
+            target = self._execute(traj, target)
+            self._hover(traj, target)
+        except MissionAbort as exc:
+            reason = str(exc)
+        except FlightError as exc:  # the vehicle refused something (arming, takeoff)
+            reason = f"vehicle: {exc}"
+        phase = self.phase.value
+        if reason:
+            self.rec.event(v.now(), "abort", reason=reason, phase=phase)
+            landed = self._abort_landing()
+        else:
+            landed = self._land()
+            self.phase = Phase.DONE
+        completed = not reason and landed
+        if not reason and not landed:
+            reason = "landing did not complete"
+        self.rec.event(v.now(), "outcome", completed=completed, reason=reason, phase=phase)
+        return MissionResult(completed=completed, reason=reason, phase=phase, landed=landed, t_start_s=t_start,
+                             t_end_s=v.now(), events=tuple(self.rec.events), **self._info)
+
+    # ------------------------------------------------------------- the tick
+    def _state(self) -> VehicleState:
+        """The vehicle estimate, after the health / freshness / geofence checks."""
+        v, s = self.vehicle, self.cfg.safety
+        problems = v.health().problems()
+        if problems:
+            raise MissionAbort(f"vehicle failsafe: {', '.join(problems)}")
+        st = v.state()
+        t = v.now()
+        if not st.is_finite():
+            raise MissionAbort("vehicle estimate stale: not finite")
+        if not st.position_valid or t - st.t_s > s.vehicle_estimate_stale_s:
+            raise MissionAbort(f"vehicle estimate stale: {t - st.t_s:.2f} s old (limit {s.vehicle_estimate_stale_s:.2f} s)")
+        if self.phase is not Phase.TAKEOFF:
+            face = outside_fence(st.p_world, self.cfg.geofence)
+            if face is not None:
+                raise MissionAbort(f"geofence: vehicle estimate {face}")
+        return st
+
+    def _sense(self, st: VehicleState) -> None:
+        """Feed new camera frames to the tracker; refresh the target estimate."""
+        t = self.vehicle.now()
+        if self.camera is not None:
+            frame = self.camera.read(t)
+            if frame is not None:
+                est = self.tracker.update(frame, st.T_world_body)
+                if est is not None and est.valid:
+                    self._t_last_meas = frame.stamp_s
+                    rec = getattr(self.tracker, "last_record", None)
+                    if rec is not None and getattr(rec, "T_world_object", None) is not None:
+                        self.rec.measurement(frame.stamp_s, rec.T_world_object, rec.covariance)
+        est = self.tracker.predict(t)
+        if est is not None and est.valid and np.all(np.isfinite(est.T_world_object.t)):
+            self._est = est
+            self._history.append(est)
+            while self._history and self._history[0].stamp_s < t - self.cfg.observation.converge_window_s:
+                self._history.popleft()
+        self.rec.target(t, self._est)
+
+    def _age(self, est: TargetEstimate, t: float) -> float:
+        if self.camera is not None and self._t_last_meas is not None:
+            return t - self._t_last_meas
+        return est.age_s + max(0.0, t - est.stamp_s)
+
+    def _target_fresh(self, what: str) -> TargetEstimate:
+        t = self.vehicle.now()
+        est = self._est
+        if est is None:
+            raise MissionAbort(f"target {what}: no estimate")
+        age = self._age(est, t)
+        if age > self.cfg.safety.target_estimate_stale_s:
+            raise MissionAbort(f"target {what}: estimate stale ({age:.2f} s old, "
+                               f"limit {self.cfg.safety.target_estimate_stale_s:.2f} s)")
+        return est
+
+    def _tick(self, sp: Setpoint, st: VehicleState) -> None:
+        """Check ``sp`` (the one guard), send it, log, and let one control period pass."""
+        why = check_setpoint(sp, st.p_world, self.cfg.geofence)
+        if why is not None:
+            raise MissionAbort(f"setpoint refused: {why}")
+        if self._check_tracking:
+            err = float(np.linalg.norm(sp.p_world - st.p_world))
+            if err > self.cfg.safety.max_tracking_error_m:
+                raise MissionAbort(f"tracking error {err:.2f} m above the limit {self.cfg.safety.max_tracking_error_m:.2f} m")
+        self.vehicle.send_setpoint(sp)
+        self._sp = sp
+        self.rec.tick(self.vehicle.now(), st, self.vehicle.ground_truth(), sp)
+        self.vehicle.wait(self.dt)
+
+    def _step(self, make_sp) -> tuple[VehicleState, Setpoint]:
+        st = self._state()
+        self._sense(st)
+        sp = make_sp(self.vehicle.now(), st)
+        self._tick(sp, st)
+        return st, sp
+
+    def _fly_move(self, move, until=None) -> VehicleState:
+        """Follow a :class:`~fly.mission.moves.Move` to its end (or until ``until(t, st)``)."""
+        while True:
+            st, _ = self._step(lambda t, _st: move.sample(t))
+            t = self.vehicle.now()
+            if until is not None and until(t, st):
+                return st
+            if t >= move.t_end_s:
+                return st
+
+    def _set_gripper(self, name: str) -> None:
+        t = self.vehicle.now()
+        if not self.gripper.set_state(name):
+            raise MissionAbort(f"gripper did not acknowledge '{name}'")
+        self.rec.gripper(self.vehicle.now(), self.gripper.state, self.gripper.winch_angles_rad())
+        self.rec.event(t, f"gripper_{name}")
+
+    # --------------------------------------------------------------- phases
+    def _takeoff(self) -> None:
+        v, cfg = self.vehicle, self.cfg
+        self.phase = Phase.TAKEOFF
+        self.rec.event(v.now(), "takeoff", height_m=cfg.takeoff_height_m)
+        self._state()
+        v.arm()
+        v.takeoff(cfg.takeoff_height_m, timeout_s=cfg.takeoff_timeout_s)
+        st = self._state()
+        self._sp = Setpoint.hold(v.now(), st.p_world, st.yaw_rad)
+        self._check_tracking = True
+        self._set_gripper("observation")
+
+    def _observe(self) -> None:
+        v, oc = self.vehicle, self.cfg.observation
+        self.phase = Phase.OBSERVE
+        st = self._state()
+        prior = np.asarray(self.prior.p_world, dtype=float)
+        if self.prior.yaw_rad is not None:
+            T_prior = SE3.from_yaw(self.prior.yaw_rad, prior)
+            axis = geo.grasp_axis_world(T_prior, self.obj, st.p_world)
+        else:
+            d = prior - st.p_world
+            d[2] = 0.0
+            axis = d / max(float(np.linalg.norm(d)), 1e-9)
+        dist = self.rng.uniform(*oc.distance_m)
+        bearing = math.radians(self.rng.uniform(*oc.bearing_deg))
+        height = self.rng.uniform(*oc.height_m)
+        p_obs = geo.observation_point_world(prior, axis, dist, bearing, height)
+        yaw_obs = geo.heading_to(p_obs, prior)
+        self.rec.event(v.now(), "observe", point=p_obs, yaw_rad=yaw_obs)
+        move = plan_move(v.now(), self._sp.p_world, p_obs, self._sp.yaw_rad, yaw_obs, self.cfg.approach.transit_speed_m_s)
+        self._fly_move(move)
+        t_arrive = v.now()
+        hold = Setpoint.hold(0.0, p_obs, yaw_obs)
+        while True:
+            self._step(lambda t, _st: replace(hold, t_s=t))
+            t = v.now()
+            if self._converged(prior):
+                est = self._est
+                self.rec.event(t, "converged", p_world=est.T_world_object.t, yaw_rad=est.T_world_object.yaw(),
+                               error_to_prior_m=float(np.linalg.norm(est.T_world_object.t - prior)))
+                return
+            if self._est is None and t - t_arrive > oc.never_seen_timeout_s:
+                raise MissionAbort(f"target never seen ({oc.never_seen_timeout_s:.0f} s at the observation point)")
+            if self._est is not None:
+                self._target_fresh("lost before planning")
+            if t - t_arrive > oc.converge_timeout_s:
+                est = self._est
+                err = float(np.linalg.norm(est.T_world_object.t - prior))
+                if err > oc.converge_radius_m:
+                    raise MissionAbort(f"target estimate {err:.2f} m from the prior (limit {oc.converge_radius_m:.2f} m)")
+                raise MissionAbort(f"target estimate did not converge within {oc.converge_timeout_s:.0f} s")
+
+    def _converged(self, prior: np.ndarray) -> bool:
+        """Estimate within ``converge_radius_m`` of the prior and steady over the window:
+        every estimate of the window, propagated to now with the latest velocity, lies
+        within ``converge_tolerance_m`` of the latest one (works for moving targets)."""
+        oc = self.cfg.observation
+        est = self._est
+        if est is None or len(self._history) < oc.min_measurements:
+            return False
+        if float(np.linalg.norm(est.T_world_object.t - prior)) > oc.converge_radius_m:
+            return False
+        if self._history[-1].stamp_s - self._history[0].stamp_s < 0.9 * oc.converge_window_s:
+            return False
+        p_now = est.T_world_object.t
+        spread = max(float(np.linalg.norm(h.T_world_object.t + est.v_world * (est.stamp_s - h.stamp_s) - p_now))
+                     for h in self._history)
+        return spread <= oc.converge_tolerance_m
+
+    def _oriented(self, target: TargetState) -> TargetState:
+        """The target with its frame turned by pi when the grasp is flown from its other end."""
+        if not self._flip:
+            return target
+        return replace(target, T_world_object=target.T_world_object @ SE3.from_yaw(math.pi))
+
+    def _target_state(self, t: float, static: bool) -> TargetState:
+        est = self._est
+        if not static and hasattr(self.tracker, "predict"):
+            p = self.tracker.predict(t)
+            est = p if p is not None else est
+        return self._oriented(_estimate_to_state(est, static))
+
+    def _start_distance(self) -> float:
+        ac = self.cfg.approach
+        return ac.start_distance_m if ac.start_distance_m is not None else 1.5 * self.speed + 1.0
+
+    def _start_for(self, target: TargetState) -> tuple[np.ndarray, float, np.ndarray]:
+        T = target.T_world_object
+        axis = geo.grasp_axis_world(T, self.obj)
+        gp = geo.grasp_point_world(T, self.offset_m)
+        start = geo.aligned_start_world(gp, axis, self._start_distance(), self.cfg.approach.start_height_m)
+        return start, math.atan2(axis[1], axis[0]), axis
+
+    def _align(self) -> None:
+        v = self.vehicle
+        self.phase = Phase.ALIGN
+        est = self._target_fresh("lost before planning")
+        st = self._state()
+        axis = geo.grasp_axis_world(est.T_world_object, self.obj)
+        away = geo.grasp_axis_world(est.T_world_object, self.obj, st.p_world)
+        self._flip = bool(float(axis @ away) < 0.0)
+        static = not self.track_target
+        target = self._target_state(v.now(), static)
+        start, yaw, _ = self._start_for(target)
+        if not static:  # aim at where the start will be when we arrive
+            move = plan_move(v.now(), self._sp.p_world, start, self._sp.yaw_rad, yaw, self.cfg.approach.transit_speed_m_s)
+            start = start + target.v_world * move.duration_s
+        self.rec.event(v.now(), "align", start=start, yaw_rad=yaw, flipped=self._flip)
+        move = plan_move(v.now(), self._sp.p_world, start, self._sp.yaw_rad, yaw, self.cfg.approach.transit_speed_m_s)
+        self._fly_move(move)
+
+    def _settle(self) -> None:
+        v, ac = self.vehicle, self.cfg.approach
+        self.phase = Phase.SETTLE
+        static = not self.track_target
+        t0 = v.now()
+        t_ok: float | None = None
+
+        def hold_sp(t: float, _st: VehicleState) -> Setpoint:
+            target = self._target_state(t, static)
+            start, yaw, _ = self._start_for(target)
+            vel = np.zeros(3) if static else target.v_world
+            if float(np.linalg.norm(start - self._sp.p_world)) > 0.05 + float(np.linalg.norm(vel)) * 2 * self.dt:
+                # the estimate moved the start: slide there at transit speed instead of jumping
+                step = start - self._sp.p_world
+                n = float(np.linalg.norm(step))
+                start = self._sp.p_world + step / n * min(n, ac.transit_speed_m_s * self.dt)
+            return Setpoint(t, start, vel, yaw_rad=yaw)
+
+        while True:
+            st, sp = self._step(hold_sp)
+            self._target_fresh("lost before planning")
+            t = v.now()
+            ok = (float(np.linalg.norm(st.p_world - sp.p_world)) <= ac.settle_tolerance_m
+                  and float(np.linalg.norm(st.v_world - sp.v_world)) <= ac.settle_speed_m_s)
+            t_ok = (t_ok if t_ok is not None else t) if ok else None
+            if t_ok is not None and t - t_ok >= ac.settle_s:
+                self.rec.event(t, "aligned", start=sp.p_world, settle_s=t - t0)
+                return
+            if t - t0 > ac.settle_timeout_s:
+                raise MissionAbort(f"did not settle at the aligned start within {ac.settle_timeout_s:.0f} s")
+
+    def _plan(self) -> tuple[GraspTrajectory, TargetState]:
+        v = self.vehicle
+        self.phase = Phase.PLAN
+        self._target_fresh("lost before planning")
+        t0 = v.now()
+        static = not self.track_target
+        target = self._target_state(t0, static)
+        sp = self._sp
+        start = FlatState(sp.p_world, sp.v_world, sp.a_world, sp.yaw_rad)
+        try:
+            traj = self.planner.plan(t0, start, target, self.speed)
+        except PlanningError as exc:
+            raise MissionAbort(f"plan refused: {exc}") from None
+        gp = traj.grasp_point_world(target)
+        self.rec.event(t0, "plan", t_grasp_s=traj.t_grasp_s, t_end_s=traj.t_end_s, grasp_point=gp,
+                       target_p_world=target.T_world_object.t, target_yaw_rad=target.T_world_object.yaw(),
+                       speed_m_s=self.speed, static=static)
+        self._info.update(t_plan_s=t0, t_grasp_planned_s=traj.t_grasp_s, target_at_plan=target.T_world_object)
+        return traj, target
+
+    def _execute(self, traj: GraspTrajectory, target0: TargetState) -> TargetState:
+        """Fly the grasp; returns the target state the rest of the trajectory is flown in
+        (frozen at closure: the object is in the gripper from then on)."""
+        v, ac = self.vehicle, self.cfg.approach
+        self.phase = Phase.EXECUTE
+        static = not self.track_target
+        self.rec.event(v.now(), "execute")
+        pre_grasp = False
+        t_close: float | None = None
+        target = target0
+
+        def exec_sp(t: float, _st: VehicleState) -> Setpoint:
+            sp = traj.setpoint(t, target)
+            if t_close is not None and ac.impulse_enabled and t - t_close < ac.impulse_duration_s:
+                sp = replace(sp, a_world=sp.a_world + np.array([0.0, 0.0, ac.impulse_accel_m_s2]))
+            return sp
+
+        while True:
+            st = self._state()
+            self._sense(st)
+            t = v.now()
+            if not static and t_close is None:  # a moving target stays tracked until the grasp
+                self._target_fresh("lost during the approach")
+                target = self._target_state(t, static=False)
+            if not pre_grasp and t >= traj.t_grasp_s - ac.pre_grasp_lead_s:
+                self._set_gripper("pre_grasp")
+                pre_grasp = True
+            if pre_grasp and t_close is None:
+                gp = traj.grasp_point_world(target)
+                axis = geo.grasp_axis_world(target.T_world_object, self.obj)
+                along = float((st.p_world - gp) @ axis)
+                by = "distance" if along >= -ac.grasp_trigger_distance_m else (
+                    "time" if t >= traj.t_grasp_s + ac.grasp_trigger_timeout_s else None)
+                if by is not None:
+                    self.rec.event(t, "grasp_trigger", by=by, along_axis_m=along, p_est_world=st.p_world,
+                                   grasp_point=gp)
+                    self._set_gripper("closed")
+                    t_close = t
+                    target = replace(target, v_world=np.zeros(3), omega_world=np.zeros(3))
+                    self.rec.event(t, "grasp_close")
+                    self._info.update(t_close_s=t, close_trigger=by, grasp_point_at_close=gp)
+                    if ac.impulse_enabled:
+                        self.rec.event(t, "impulse", accel_m_s2=ac.impulse_accel_m_s2, duration_s=ac.impulse_duration_s)
+            self._tick(exec_sp(t, st), st)
+            if v.now() >= traj.t_end_s and t_close is not None:
+                return target
+            if v.now() >= traj.t_end_s + 1.0:
+                raise MissionAbort("grasp never triggered")
+
+    def _hover(self, traj: GraspTrajectory, target: TargetState) -> None:
+        v = self.vehicle
+        self.phase = Phase.HOVER
+        end = traj.setpoint(traj.t_end_s, target)
+        hold = Setpoint.hold(0.0, end.p_world, end.yaw_rad)
+        t0 = v.now()
+        self.rec.event(t0, "hover", point=end.p_world)
+        while v.now() - t0 < self.cfg.approach.hover_s:
+            self._step(lambda t, _st: replace(hold, t_s=t))
+
+    def _land(self) -> bool:
+        v = self.vehicle
+        self.phase = Phase.LAND
+        self.rec.event(v.now(), "land")
+        try:
+            landed = bool(v.land(timeout_s=self.cfg.approach.land_timeout_s))
+        except FlightError as exc:
+            self.rec.event(v.now(), "land_failed", reason=str(exc))
+            return False
+        st = v.state()
+        self.rec.tick(v.now(), st, v.ground_truth(), None)
+        if landed:
+            self.rec.event(v.now(), "landed")
+        return landed
+
+    def _abort_landing(self) -> bool:
+        """After an abort: hover where we are (the vehicle's own hold), then land (or keep holding)."""
+        v, s = self.vehicle, self.cfg.safety
+        try:
+            st = v.state()
+            if st.landed and not st.in_air:
+                return True
+            v.hold()
+            t0 = v.now()
+            while v.now() - t0 < s.abort_hold_s:
+                v.wait(self.dt)
+                self.rec.tick(v.now(), v.state(), v.ground_truth(), None)
+            if s.abort_action == "hold":
+                return False
+            return self._land()
+        except FlightError as exc:
+            self.rec.event(v.now(), "land_failed", reason=str(exc))
+            return False

@@ -1,0 +1,136 @@
+"""The grasp mission's phases, gripper timing and aborts on a kinematic vehicle."""
+
+import numpy as np
+import pytest
+
+from fly.mission.config import MissionConfig, ObservationConfig
+from fly.mission.machine import GraspMission, TargetPrior
+from softdrone_core.objects import load_object
+from softdrone_core.transforms import SE3
+
+from mission_fakes import Faults, FakeGripper, HermitePlanner, KinematicVehicle, TruthTracker
+
+T_OBJ = SE3.from_yaw(0.3, [3.0, 1.0, 0.0])
+
+
+def _mission(faults=None, planner=None, v_target=(0, 0, 0), prior=None, config=None, speed=1.0, track=False):
+    veh = KinematicVehicle(faults=faults)
+    tracker = TruthTracker(veh, T_OBJ, v_target)
+    grip = FakeGripper()
+    m = GraspMission(veh, grip, tracker, planner or HermitePlanner(), load_object("medkit"),
+                     prior or TargetPrior(T_OBJ.t + [0.2, -0.1, 0.0]), speed, config=config,
+                     rng=np.random.default_rng(1), track_target=track)
+    return m, veh, grip
+
+
+def _names(res):
+    return [e[1] for e in res.events]
+
+
+def test_mission_runs_every_phase_in_order_and_closes_at_the_grasp_point():
+    m, veh, grip = _mission()
+    res = m.run()
+    assert res.completed and res.reason == "" and res.landed
+    names = _names(res)
+    order = ["takeoff", "gripper_observation", "observe", "converged", "align", "aligned", "plan", "execute",
+             "gripper_pre_grasp", "grasp_trigger", "gripper_closed", "grasp_close", "impulse", "hover", "land",
+             "landed", "outcome"]
+    assert [n for n in names if n in order] == order
+    assert grip.history == ["observation", "pre_grasp", "closed"]
+    assert res.close_trigger == "distance"
+    # kinematic vehicle: it closes within one control period of travel past the grasp point
+    i_close = int(np.argmin([abs(sp.t_s - res.t_close_s) for sp in veh.sent]))
+    gp = T_OBJ.t + [0, 0, 0.215]
+    assert np.linalg.norm(veh.sent[i_close].p_world - gp) < 1.0 * m.dt * 1.5 + 1e-6
+    # the grasp was flown along the object's grasp axis (medkit x), from the side the drone was on
+    trig = next(e for e in res.events if e[1] == "plan")
+    np.testing.assert_allclose(trig[2]["grasp_point"], gp, atol=1e-9)
+
+
+def test_impulse_adds_vertical_feed_forward_after_closing():
+    m, veh, _ = _mission()
+    res = m.run()
+    cfg = m.cfg.approach
+    after = [sp for sp in veh.sent if res.t_close_s <= sp.t_s < res.t_close_s + cfg.impulse_duration_s]
+    before = [sp for sp in veh.sent if res.t_close_s - 0.3 <= sp.t_s < res.t_close_s]
+    assert after and min(sp.a_world[2] for sp in after) > max(sp.a_world[2] for sp in before) + 0.5 * cfg.impulse_accel_m_s2
+
+
+def test_target_never_visible_aborts_and_lands_with_reason():
+    m, veh, grip = _mission(faults=Faults(target_visible=False))
+    res = m.run()
+    assert not res.completed and res.landed and res.phase == "observe"
+    assert res.reason.startswith("target never seen")
+    assert ("abort" in _names(res)) and _names(res)[-2:] == ["landed", "outcome"]
+    assert "closed" not in grip.history and not veh.in_air
+
+
+def test_target_lost_before_planning_aborts():
+    # visible at the observation point, hidden a little after convergence (during the alignment)
+    m0, _, _ = _mission()
+    t_conv = next(e[0] for e in m0.run().events if e[1] == "converged")
+    m, _, _ = _mission(faults=Faults(target_hidden_from_s=t_conv + 0.1))
+    res = m.run()
+    assert not res.completed and res.reason.startswith("target lost before planning: estimate stale")
+    assert res.phase in ("align", "settle")
+
+
+def test_vehicle_estimate_stale_mid_approach_aborts():
+    m0, _, _ = _mission()
+    t_plan = m0.run().t_plan_s
+    m, veh, grip = _mission(faults=Faults(estimate_freeze_at_s=t_plan + 0.5))
+    res = m.run()
+    assert res.phase == "execute" and res.reason.startswith("vehicle estimate stale")
+    assert res.landed and "closed" not in grip.history
+
+
+def test_nan_setpoint_is_never_sent_and_aborts():
+    m, veh, _ = _mission(planner=HermitePlanner(nan_after_s=0.5))
+    res = m.run()
+    assert res.reason == "setpoint refused: setpoint not finite (NaN/inf)" and res.phase == "execute"
+    assert all(sp.is_finite() for sp in veh.sent)
+
+
+def test_setpoint_far_from_the_estimate_is_refused():
+    class Jumpy(HermitePlanner):
+        def plan(self, *a):
+            tr = super().plan(*a)
+            tr.rel_start = np.zeros(3)
+            orig = tr.setpoint
+            tr.setpoint = lambda t, target: (lambda sp: type(sp)(sp.t_s, sp.p_world + [0, 0, 3.0]))(orig(t, target))
+            return tr
+
+    m, veh, _ = _mission(planner=Jumpy())
+    res = m.run()
+    assert res.reason.startswith("setpoint refused: setpoint") and "from the vehicle estimate" in res.reason
+    assert all(np.linalg.norm(sp.p_world - [0, 0, 3.0]) > 0 for sp in veh.sent)
+    assert max(sp.p_world[2] for sp in veh.sent) < 3.0
+
+
+def test_observation_point_outside_the_geofence_is_refused():
+    cfg = MissionConfig(observation=ObservationConfig(distance_m=(13.0, 13.5)))
+    m, veh, _ = _mission(config=cfg)
+    res = m.run()
+    assert res.phase == "observe" and "geofence" in res.reason
+    assert all(np.all(sp.p_world >= -8.0) and np.all(sp.p_world <= 8.0) for sp in veh.sent)
+
+
+def test_vehicle_failsafe_aborts_with_its_flags():
+    m, _, _ = _mission(faults=Faults(failsafe_at_s=4.0))
+    res = m.run()
+    assert res.reason == "vehicle failsafe: autopilot failsafe"
+
+
+def test_moving_target_is_tracked_through_the_grasp():
+    m, veh, _ = _mission(v_target=(0.15, 0.0, 0.0), track=True)
+    res = m.run()
+    assert res.completed, res.reason
+    gp_at_close = T_OBJ.t + np.array([0.15, 0, 0]) * res.t_close_s + [0, 0, 0.215]
+    np.testing.assert_allclose(res.grasp_point_at_close, gp_at_close, atol=0.02)
+    i_close = int(np.argmin([abs(sp.t_s - res.t_close_s) for sp in veh.sent]))
+    assert np.linalg.norm(veh.sent[i_close].p_world - gp_at_close) < 0.05
+
+
+def test_bad_speed_is_rejected():
+    with pytest.raises(ValueError, match="grasp speed must be a positive"):
+        _mission(speed=float("nan"))
