@@ -1,0 +1,222 @@
+"""Checkerboard detection and board pose per frame.
+
+Board convention (the same as OpenCV's ``patternSize`` and ``annotate synth``):
+``Board(cols, rows, square_m)`` counts **inner corners** (``--board 8x13`` is a
+board of 9 x 14 squares). The board frame has its origin at the first inner
+corner, x along a row of ``cols`` corners, y along a column of ``rows``
+corners, z = x cross y (into the board, away from a camera that sees its
+printed face), metres. Corner ``k`` is at ``((k % cols) * s, (k // cols) * s, 0)``.
+
+Corner order is made canonical so the board frame is the same in every frame:
+the order is flipped to be right-handed in the image, and, when ``cols + rows``
+is odd (the board is not 180-degree symmetric), turned so that the square
+between corners 0, 1, cols, cols+1 is black. Boards with ``cols + rows`` even
+are ambiguous under a half turn; their order falls back to "corner 0 nearest
+the image's top-left", which holds only while the camera stays roughly upright.
+
+Detection (robust to blur, noise and uneven lighting): the classic detector on
+a downscaled image first (fast), then the sector-based detector
+(``findChessboardCornersSB``) on a CLAHE-equalised image; corners are refined
+with ``cornerSubPix`` at full resolution. Boards that touch the image border
+(partial) or whose PnP reprojection RMS exceeds the limit are rejected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from softdrone_core.camera import PinholeCamera
+from softdrone_core.errors import AnnotateInputError
+from softdrone_core.transforms import SE3
+
+MAX_RMS_PX = 0.75          # issue 3: frames with a board reprojection RMS above this are rejected
+BORDER_MARGIN_PX = 4.0     # corners closer than this to the image edge -> partial board
+
+
+@dataclass(frozen=True)
+class Board:
+    """A checkerboard: ``cols`` x ``rows`` inner corners, ``square_m`` side of one square (m)."""
+
+    cols: int
+    rows: int
+    square_m: float
+
+    def __post_init__(self) -> None:
+        if self.cols < 2 or self.rows < 2:
+            raise AnnotateInputError(f"board needs at least 2x2 inner corners, got {self.cols}x{self.rows}")
+        if not (0.001 <= self.square_m <= 1.0):
+            raise AnnotateInputError(f"board square must be given in metres (0.001..1), got {self.square_m}")
+
+    @property
+    def pattern_size(self) -> tuple[int, int]:
+        return (self.cols, self.rows)
+
+    @property
+    def num_corners(self) -> int:
+        return self.cols * self.rows
+
+    def points_m(self) -> np.ndarray:
+        """Inner corners (N, 3) in the board frame, in detection order."""
+        j, i = np.mgrid[0 : self.rows, 0 : self.cols]
+        return np.stack([i.ravel() * self.square_m, j.ravel() * self.square_m, np.zeros(i.size)], axis=1)
+
+    def label(self) -> str:
+        return f"{self.cols}x{self.rows} inner corners, {self.square_m * 1000:g} mm squares"
+
+
+def parse_board(text: str) -> tuple[int, int]:
+    """'8x13' -> (8, 13) inner corners; a clear error otherwise."""
+    try:
+        a, b = text.lower().split("x")
+        cols, rows = int(a), int(b)
+    except ValueError:
+        raise AnnotateInputError(f"--board: expected COLSxROWS inner corners (e.g. 8x13), got '{text}'") from None
+    if cols < 2 or rows < 2:
+        raise AnnotateInputError(f"--board: expected at least 2x2 inner corners, got '{text}'")
+    return cols, rows
+
+
+@dataclass(frozen=True)
+class BoardPose:
+    """Board pose in one frame: ``T_cam_board`` maps board-frame points into the camera optical frame."""
+
+    T_cam_board: SE3
+    corners_px: np.ndarray      # (N, 2) refined corners, canonical order
+    rms_px: float               # PnP reprojection RMS over the corners
+    method: str                 # "fast" (classic detector) or "sb" (sector-based fallback)
+
+
+@dataclass(frozen=True)
+class BoardResult:
+    """Outcome of one detection: ``pose`` or a ``reason`` in not_found | partial | rms."""
+
+    pose: BoardPose | None
+    reason: str
+    rms_px: float | None = None
+
+
+# ---------------------------------------------------------------------------
+# corners
+# ---------------------------------------------------------------------------
+def _to_gray(image: np.ndarray) -> np.ndarray:
+    if image.ndim == 2:
+        return image if image.dtype == np.uint8 else cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+
+
+_CLAHE = None
+
+
+def _clahe(gray: np.ndarray) -> np.ndarray:
+    global _CLAHE
+    if _CLAHE is None:  # per process; cheap, but not picklable so not module-level built
+        _CLAHE = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8))
+    return _CLAHE.apply(gray)
+
+
+def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720) -> tuple[np.ndarray | None, str]:
+    """Inner corners (N, 2) of a full board in canonical order, refined to sub-pixel, or (None, "")."""
+    gray = _to_gray(image)
+    h, w = gray.shape
+    scale = min(1.0, max_side_px / max(h, w))
+    small = cv2.resize(gray, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA) if scale < 1 else gray
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+    ok, c = cv2.findChessboardCorners(small, board.pattern_size, flags=flags)
+    method = "fast"
+    if not ok:
+        # sector-based detector: copes with blur, noise and uneven light (after CLAHE)
+        eq = _clahe(small)
+        ok, c = cv2.findChessboardCornersSB(eq, board.pattern_size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE)
+        method = "sb"
+        if not ok:
+            return None, ""
+    c = c.reshape(-1, 2).astype(np.float64)
+    if scale < 1:
+        c = (c + 0.5) / scale - 0.5
+    # sub-pixel window: below half the smallest corner spacing so it never spans two corners
+    spacing = _min_spacing(c, board)
+    win = int(np.clip(spacing * 0.4, 2, 11))
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 40, 0.001)
+    refined = cv2.cornerSubPix(gray, c.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit)
+    c = refined.reshape(-1, 2).astype(np.float64)
+    return canonical_order(c, board, gray), method
+
+
+def _min_spacing(c: np.ndarray, board: Board) -> float:
+    g = c.reshape(board.rows, board.cols, 2)
+    dx = np.linalg.norm(np.diff(g, axis=1), axis=2).min()
+    dy = np.linalg.norm(np.diff(g, axis=0), axis=2).min()
+    return float(min(dx, dy))
+
+
+def canonical_order(corners_px: np.ndarray, board: Board, gray: np.ndarray) -> np.ndarray:
+    """Reorder detected corners so that the board frame is the same in every view (see module doc)."""
+    g = corners_px.reshape(board.rows, board.cols, 2).copy()
+    # right-handed in the image: (x axis) cross (y axis) > 0 with image y down
+    a, b = g[0, 1] - g[0, 0], g[1, 0] - g[0, 0]
+    if a[0] * b[1] - a[1] * b[0] < 0:
+        g = g[:, ::-1]
+    if (board.cols + board.rows) % 2 == 1:
+        if _first_square_brightness(g, gray) > _square_brightness(g, gray, -2, -2):
+            g = g[::-1, ::-1]   # first square is white: half turn
+    else:
+        if np.sum(g[-1, -1]) < np.sum(g[0, 0]):
+            g = g[::-1, ::-1]
+    return np.ascontiguousarray(g.reshape(-1, 2))
+
+
+def _square_brightness(g: np.ndarray, gray: np.ndarray, r: int, c: int) -> float:
+    """Mean intensity near the centre of the square spanned by corners (r, c) .. (r+1, c+1)."""
+    r0, c0 = (r % g.shape[0]), (c % g.shape[1])
+    r1, c1 = r0 + 1, c0 + 1
+    quad = np.array([g[r0, c0], g[r0, c1], g[r1, c1], g[r1, c0]])
+    centre = quad.mean(axis=0)
+    pts = centre + 0.25 * (quad - centre)   # inner half of the square: robust to corner blur
+    h, w = gray.shape
+    x0, y0 = np.clip(np.floor(pts.min(axis=0)).astype(int), 0, [w - 1, h - 1])
+    x1, y1 = np.clip(np.ceil(pts.max(axis=0)).astype(int) + 1, 1, [w, h])
+    return float(gray[y0:y1, x0:x1].mean())
+
+
+def _first_square_brightness(g: np.ndarray, gray: np.ndarray) -> float:
+    return _square_brightness(g, gray, 0, 0)
+
+
+# ---------------------------------------------------------------------------
+# pose
+# ---------------------------------------------------------------------------
+def board_pose_from_corners(corners_px: np.ndarray, board: Board, camera: PinholeCamera) -> tuple[SE3, float]:
+    """T_cam_board and reprojection RMS (px) from canonical corners: IPPE, then Levenberg-Marquardt."""
+    obj = board.points_m()
+    img = np.asarray(corners_px, dtype=np.float64).reshape(-1, 1, 2)
+    ok, rvec, tvec = cv2.solvePnP(obj, img, camera.K, camera.dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, camera.K, camera.dist, flags=cv2.SOLVEPNP_ITERATIVE)
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, camera.K, camera.dist, rvec, tvec)
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, camera.K, camera.dist)
+    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img.reshape(-1, 2)) ** 2, axis=1))))
+    return SE3(cv2.Rodrigues(rvec)[0], tvec.ravel()), rms
+
+
+def find_board(image: np.ndarray, board: Board, camera: PinholeCamera,
+               max_rms_px: float = MAX_RMS_PX, border_px: float = BORDER_MARGIN_PX) -> BoardResult:
+    """Detect the board in an RGB or grey image and estimate its pose, or say why not."""
+    corners, method = find_corners(image, board)
+    if corners is None:
+        return BoardResult(None, "not_found")
+    h, w = image.shape[:2]
+    if (np.any(corners < border_px - 0.5) or np.any(corners[:, 0] > w - 0.5 - border_px)
+            or np.any(corners[:, 1] > h - 0.5 - border_px)):
+        return BoardResult(None, "partial")
+    T, rms = board_pose_from_corners(corners, board, camera)
+    if not np.isfinite(rms) or rms > max_rms_px or T.t[2] <= 0:
+        return BoardResult(None, "rms", rms)
+    return BoardResult(BoardPose(T, corners, rms, method), "ok", rms)
+
+
+def detect_board(image: np.ndarray, board: Board, camera: PinholeCamera, max_rms_px: float = MAX_RMS_PX) -> BoardPose | None:
+    """Board pose in one frame, or None (not found, partial, or reprojection RMS above ``max_rms_px``)."""
+    return find_board(image, board, camera, max_rms_px).pose
