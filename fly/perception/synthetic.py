@@ -74,3 +74,27 @@ def oracle_pose(problem: RegistrationProblem) -> SE3:
 
 def is_success(rot_deg: float, pos_m: float) -> bool:
     return rot_deg < SUCCESS_ROT_DEG and pos_m < SUCCESS_POS_M
+
+
+# ---------------------------------------------------------------------------
+# target motions for the smoother
+# ---------------------------------------------------------------------------
+def static_target(t_s: float) -> SE3:
+    return SE3.from_rpy(0.05, -0.03, 0.7, [2.0, 1.0, 0.3])
+
+
+def constant_velocity_target(t_s: float, v_world=(0.3, 0.0, 0.0)) -> SE3:
+    """Object translating at constant ``v_world`` (issue 6: 0.3 m/s), fixed attitude."""
+    return SE3.from_rpy(0.0, 0.0, 0.4, np.array([1.0, -0.5, 0.3]) + t_s * np.asarray(v_world, dtype=float))
+
+
+def turntable_target(t_s: float, lever_m: float = 0.5, yaw_rate_rad_s: float = 0.16) -> SE3:
+    """Object on a turntable (issue 6: 0.5 m lever arm, 0.16 rad/s, 0.08 m/s tangential)."""
+    centre = SE3.from_yaw(yaw_rate_rad_s * t_s, [2.0, 0.0, 0.3])
+    return centre @ SE3.from_yaw(0.3, [lever_m, 0.0, 0.0])
+
+
+def noisy_pose(T: SE3, sigma_t_m: float, sigma_r_rad: float, rng: np.random.Generator) -> SE3:
+    """``T Exp(delta)`` with per-axis sigmas (rotation, translation), right perturbation."""
+    delta = np.concatenate([rng.normal(0.0, sigma_r_rad, 3), rng.normal(0.0, sigma_t_m, 3)])
+    return T @ SE3.exp(delta)
