@@ -28,6 +28,7 @@ from softdrone_core.objects import ObjectModel
 from softdrone_core.transforms import SE3
 
 from ..interfaces import Camera, Gripper, Setpoint, TargetEstimate, TargetTracker, Vehicle, VehicleState
+from ..planner.grasp import DEFAULT_GRASP_OFFSET_M
 from ..planner.types import FlatState, TargetState
 from . import geometry as geo
 from .config import MissionConfig
@@ -36,7 +37,6 @@ from .moves import plan_move
 from .planning import GraspPlanner, GraspTrajectory, PlanningError
 from .recorder import MissionRecorder
 
-DEFAULT_GRASP_OFFSET_M = 0.215  # issue 7: grasp point 21.5 cm above the target
 
 
 class Phase(str, Enum):

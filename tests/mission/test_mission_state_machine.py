@@ -10,7 +10,7 @@ from softdrone_core.transforms import SE3
 
 from mission_fakes import Faults, FakeGripper, HermitePlanner, KinematicVehicle, TruthTracker
 
-T_OBJ = SE3.from_yaw(0.3, [3.0, 1.0, 0.0])
+T_OBJ = SE3.from_yaw(0.3, [3.0, 1.0, 0.75])  # on a table
 
 
 def _mission(faults=None, planner=None, v_target=(0, 0, 0), prior=None, config=None, speed=1.0, track=False):
@@ -97,14 +97,13 @@ def test_setpoint_far_from_the_estimate_is_refused():
             tr = super().plan(*a)
             tr.rel_start = np.zeros(3)
             orig = tr.setpoint
-            tr.setpoint = lambda t, target: (lambda sp: type(sp)(sp.t_s, sp.p_world + [0, 0, 3.0]))(orig(t, target))
+            tr.setpoint = lambda t, target: (lambda sp: type(sp)(sp.t_s, sp.p_world + [0, 2.0, 0.0]))(orig(t, target))
             return tr
 
     m, veh, _ = _mission(planner=Jumpy())
     res = m.run()
     assert res.reason.startswith("setpoint refused: setpoint") and "from the vehicle estimate" in res.reason
-    assert all(np.linalg.norm(sp.p_world - [0, 0, 3.0]) > 0 for sp in veh.sent)
-    assert max(sp.p_world[2] for sp in veh.sent) < 3.0
+    assert max(sp.p_world[1] for sp in veh.sent) < T_OBJ.t[1] + 1.0  # the shifted setpoints never went out
 
 
 def test_observation_point_outside_the_geofence_is_refused():
@@ -134,3 +133,15 @@ def test_moving_target_is_tracked_through_the_grasp():
 def test_bad_speed_is_rejected():
     with pytest.raises(ValueError, match="grasp speed must be a positive"):
         _mission(speed=float("nan"))
+
+
+def test_mission_flies_the_min_snap_planner_through_the_grasp_point():
+    from fly.mission.planning import MinSnapGraspPlanner
+
+    m, veh, grip = _mission(planner=MinSnapGraspPlanner())
+    res = m.run()
+    assert res.completed, res.reason
+    np.testing.assert_allclose(res.grasp_point_at_close, T_OBJ.t + [0, 0, 0.215], atol=1e-9)
+    i_close = int(np.argmin([abs(sp.t_s - res.t_close_s) for sp in veh.sent]))
+    assert np.linalg.norm(veh.sent[i_close].p_world - res.grasp_point_at_close) < 0.03
+    assert abs(res.t_close_s - res.t_grasp_planned_s) < 2 * m.dt
