@@ -1,0 +1,78 @@
+"""Campaigns: find flight folders and build the success table (paper Fig. 4A layout).
+
+A campaign is a folder of flight folders (``softdrone fly campaign``); any input may also be
+a single flight folder. Each flight's ``flight.yaml`` gives ``object``, ``speed_m_s``, ``mode``
+(``mocap`` / ``vio``), optional ``target_motion`` and the ``outcome`` (``success`` counts).
+"""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass
+
+from softdrone_core import flightlog
+from softdrone_core.errors import AnalyzeInputError
+
+SUCCESS = "success"
+
+
+def find_flights(inputs: list[pathlib.Path]) -> list[pathlib.Path]:
+    """Flight folders among ``inputs`` (each a flight folder or a folder containing flight folders), sorted."""
+    found: list[pathlib.Path] = []
+    for p in map(pathlib.Path, inputs):
+        if not p.exists():
+            raise AnalyzeInputError(f"input not found: {p}")
+        if flightlog.is_flight_dir(p):
+            found.append(p)
+            continue
+        if not p.is_dir():
+            raise AnalyzeInputError(f"{p}: not a flight folder or a campaign folder")
+        inner = sorted(c for c in p.rglob(flightlog.METADATA_FILE) if flightlog.is_flight_dir(c.parent)
+                       and not any(part.startswith(".") for part in c.parent.relative_to(p).parts))
+        if not inner:
+            raise AnalyzeInputError(f"{p}: no flight folders in it (a flight folder has {flightlog.METADATA_FILE} and bag/)")
+        found.extend(c.parent for c in inner)
+    return sorted(dict.fromkeys(found))
+
+
+def flight_key(meta: dict) -> tuple[str, float, str]:
+    """(object, speed m/s, mode) of a flight's metadata."""
+    obj = str(meta.get("object", "unknown"))
+    speed = meta.get("speed_m_s", meta.get("speed"))
+    try:
+        speed_f = float(speed) if speed is not None else float("nan")
+    except (TypeError, ValueError):
+        speed_f = float("nan")
+    mode = str(meta.get("mode", "unknown"))
+    motion = meta.get("target_motion")
+    if isinstance(motion, dict):
+        motion = motion.get("kind") or motion.get("type")
+    if motion and str(motion) not in ("static", "none", "None"):
+        mode = f"{mode}/{motion}"
+    return obj, round(speed_f, 3), mode
+
+
+@dataclass(frozen=True)
+class SuccessRow:
+    object: str
+    speed_m_s: float
+    mode: str
+    successes: int
+    trials: int
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.trials
+
+    def as_dict(self) -> dict:
+        return {"object": self.object, "speed_m_s": self.speed_m_s, "mode": self.mode,
+                "successes": self.successes, "trials": self.trials, "rate": self.rate}
+
+
+def success_table(metadata: list[dict]) -> list[SuccessRow]:
+    """Successes / trials grouped by (object, speed, mode), sorted the same way."""
+    groups: dict[tuple, list[bool]] = {}
+    for m in metadata:
+        groups.setdefault(flight_key(m), []).append(str(m.get("outcome", "")).lower() == SUCCESS)
+    return [SuccessRow(o, s, mode, sum(v), len(v))
+            for (o, s, mode), v in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[0][1]))]

@@ -1,0 +1,138 @@
+"""One flight -> every analysis the report needs (drift, tracking, target pose, bounds).
+
+A missing ingredient (no ground truth, aborted before the grasp, no target truth) is not an
+error here: the part is skipped and a note says why, so a report over a campaign never shows
+a silent NaN.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from softdrone_core.errors import AnalyzeInputError, ConfigError
+
+from .bounds import ErrorBounds, GripperDimensions, WorstCase, error_bounds, worst_case
+from .campaign import flight_key
+from .drift import WINDOW_S, DriftResult, compute_drift
+from .grasp import R_world_grasp, grasp_time
+from .pose import PoseErrorResult, pose_error_of_log
+from .readers import ESTIMATE, GROUND_TRUTH, LogData, load_log
+from .tracking import TrackingResult, compute_tracking
+
+
+@dataclass(frozen=True)
+class FlightAnalysis:
+    path: pathlib.Path
+    metadata: dict
+    t_grasp_s: float | None
+    R_world_grasp: np.ndarray | None
+    drift: DriftResult | None = None
+    tracking: dict[str, TrackingResult] = field(default_factory=dict)  # "estimate", "ground_truth"
+    pose: PoseErrorResult | None = None
+    bounds: ErrorBounds | None = None
+    worst: WorstCase | None = None
+    notes: tuple[str, ...] = ()
+
+    @property
+    def key(self) -> tuple[str, float, str]:
+        return flight_key(self.metadata)
+
+    @property
+    def outcome(self) -> str:
+        return str(self.metadata.get("outcome", "unknown"))
+
+    def summary(self) -> dict:
+        obj, speed, mode = self.key
+        return {
+            "path": str(self.path), "object": obj, "speed_m_s": speed, "mode": mode, "outcome": self.outcome,
+            "reason": self.metadata.get("reason"), "t_grasp_s": self.t_grasp_s,
+            "drift": self.drift.summary() if self.drift else None,
+            "tracking": {k: v.summary() for k, v in self.tracking.items()},
+            "pose": self.pose.summary() if self.pose else None,
+            "bounds_m": self.bounds.as_dict() if self.bounds else None,
+            "worst_case": self.worst.summary() if self.worst else None,
+            "notes": list(self.notes),
+        }
+
+
+def object_dimensions(meta: dict) -> np.ndarray:
+    """(l1, l2, h) m of the flight's object: ``object_dimensions_m`` in flight.yaml, else the object model."""
+    if meta.get("object_dimensions_m") is not None:
+        return np.asarray(meta["object_dimensions_m"], dtype=float)
+    name = meta.get("object")
+    if not name:
+        raise AnalyzeInputError("flight.yaml has no 'object'")
+    from softdrone_core.objects import load_object
+
+    return np.asarray(load_object(str(name)).dimensions_m, dtype=float)
+
+
+def gripper_dimensions(meta: dict) -> GripperDimensions:
+    g = meta.get("gripper_dimensions") or meta.get("gripper")
+    if isinstance(g, dict) and set(g) <= set(GripperDimensions.__dataclass_fields__):
+        return GripperDimensions.from_dict(g, "flight.yaml gripper")
+    return GripperDimensions()
+
+
+def analyze_log(log: LogData, *, window_s: float | None = WINDOW_S, t_grasp_s: float | None = None,
+                clock_offset_s: float = 0.0) -> FlightAnalysis:
+    notes: list[str] = []
+    meta = log.metadata
+    try:
+        t_g = grasp_time(log, t_grasp_s)
+    except AnalyzeInputError as exc:
+        return FlightAnalysis(log.path, meta, None, None, notes=(f"no grasp: {exc}",))
+    est = log.trajectories.get(ESTIMATE)
+    gt = log.trajectories.get(GROUND_TRUTH)
+    try:
+        R_wg = R_world_grasp(t_g, log.setpoints, est if est is not None else gt)
+    except AnalyzeInputError as exc:
+        return FlightAnalysis(log.path, meta, t_g, None, notes=(str(exc),))
+
+    drift = None
+    if est is not None and gt is not None:
+        try:
+            drift = compute_drift(gt, est, t_g, R_wg, window_s=window_s, clock_offset_s=clock_offset_s)
+        except AnalyzeInputError as exc:
+            notes.append(str(exc))
+    else:
+        notes.append("drift: needs both an estimate and a ground truth")
+    tracking: dict[str, TrackingResult] = {}
+    if log.setpoints is None or len(log.setpoints) == 0:
+        notes.append("tracking: no setpoints")
+    else:
+        for name, tr in ((ESTIMATE, est), (GROUND_TRUTH, gt)):
+            if tr is None:
+                continue
+            try:
+                tracking[name] = compute_tracking(log.setpoints, tr, t_g, R_wg, name)
+            except AnalyzeInputError as exc:
+                notes.append(str(exc))
+    pose = None
+    try:
+        pose = pose_error_of_log(log, R_wg)
+    except AnalyzeInputError as exc:
+        notes.append(f"pose: {exc}")
+    bounds = worst = None
+    try:
+        bounds = error_bounds(object_dimensions(meta), gripper_dimensions(meta))
+    except (AnalyzeInputError, ConfigError) as exc:
+        notes.append(f"bounds: {exc}")
+    trk = tracking.get(ESTIMATE) or tracking.get(GROUND_TRUTH)
+    terms = {"pose": None if pose is None else pose.translation_error_grasp_m,
+             "drift": None if drift is None else drift.drift_at_grasp_grasp_m,
+             "tracking": None if trk is None else trk.at_grasp_position_m}
+    if bounds is not None and any(v is not None for v in terms.values()):
+        worst = worst_case(bounds, **terms)
+        missing = [k for k, v in terms.items() if v is None]
+        if missing:
+            notes.append(f"worst case without {', '.join(missing)}")
+    return FlightAnalysis(log.path, meta, t_g, R_wg, drift, tracking, pose, bounds, worst, tuple(notes))
+
+
+def analyze_flight(path: str | pathlib.Path, **kwargs) -> FlightAnalysis:
+    """Read a flight folder (or any log) and analyse it; see :func:`analyze_log` for the options."""
+    return analyze_log(load_log(path), **kwargs)

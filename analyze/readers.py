@@ -1,0 +1,389 @@
+"""Readers: any supported log -> :class:`LogData` (trajectories by name, setpoints, events), world ENU.
+
+Supported inputs (chosen by what the path is, never by guessing contents):
+
+* a ``softdrone fly`` flight folder (``flight.yaml`` + ``bag/``), read with
+  :func:`softdrone_core.flightlog.read_flight`;
+* a PX4 ULog ``*.ulg`` (pyulog), pre-1.14 (``x, y, z, vx ...``) and 1.14+
+  (``position[0..2], velocity[0..2]``) field layouts; NED/FRD converted to ENU/FLU here;
+* a ROS 1 ``*.bag`` or a ROS 2 bag folder (``metadata.yaml``; MCAP or sqlite3) with
+  ``geometry_msgs/PoseStamped``, ``PoseWithCovarianceStamped``, ``TransformStamped``
+  or ``nav_msgs/Odometry`` topics (rosbags);
+* a TUM trajectory file (``*.txt``, ``*.tum``: ``t x y z qx qy qz qw``; evo's reader).
+
+Trajectory names: flight folders give ``estimate``, ``ground_truth``, ``target_estimate``,
+``target_ground_truth``; ULogs give ``local_position``, ``odometry``, ``visual_odometry``,
+``mocap_odometry`` (the uORB topic without ``vehicle_``) with ``estimate`` an alias of
+``local_position``; bags give one per pose topic (its topic name), plus ``estimate`` /
+``ground_truth`` aliases when a topic name says so (``odom``/``vio`` and ``mocap``/``vicon``/
+``ground_truth``). A spec ``PATH#NAME`` picks one by name.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from softdrone_core import frames
+from softdrone_core.errors import AnalyzeInputError
+
+from .trajectory import Setpoints, Trajectory
+
+ESTIMATE, GROUND_TRUTH = "estimate", "ground_truth"
+TARGET_ESTIMATE, TARGET_GROUND_TRUTH = "target_estimate", "target_ground_truth"
+TUM_SUFFIXES = (".txt", ".tum", ".csv")
+SUPPORTED = "a flight folder (flight.yaml + bag/), a PX4 .ulg, a ROS 1 .bag, a ROS 2 bag folder, or a TUM .txt/.tum file"
+
+
+class LogReadError(AnalyzeInputError):
+    """A log cannot be read or lacks what the analysis needs."""
+
+
+@dataclass(frozen=True)
+class Event:
+    t_s: float
+    name: str
+    data: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LogData:
+    """What the analysis needs from one log, on the log's own clock (s)."""
+
+    path: pathlib.Path
+    kind: str  # "flight" | "ulog" | "rosbag" | "tum"
+    trajectories: dict[str, Trajectory]
+    setpoints: Setpoints | None = None
+    events: tuple[Event, ...] = ()
+    metadata: dict = field(default_factory=dict)
+    grasp_time_s: float | None = None
+    topics: tuple[str, ...] = ()  # every topic / message name the source has (for error messages)
+
+    def trajectory(self, name: str | None = None) -> Trajectory:
+        """The trajectory ``name`` (default: the estimate, or the only one); a clear error if absent."""
+        if name is None:
+            if len(self.trajectories) == 1:
+                return next(iter(self.trajectories.values()))
+            name = ESTIMATE
+        traj = self.trajectories.get(name)
+        if traj is None:
+            have = ", ".join(sorted(self.trajectories)) or "none"
+            raise LogReadError(f"{self.path}: no trajectory '{name}'; it has: {have}")
+        if len(traj) == 0:
+            raise LogReadError(f"{self.path}: trajectory '{name}' is empty")
+        return traj
+
+    def require_setpoints(self) -> Setpoints:
+        if self.setpoints is None or len(self.setpoints) == 0:
+            raise LogReadError(
+                f"{self.path}: no setpoints (looked for {', '.join(_SETPOINT_SOURCES[self.kind])}); "
+                f"it has: {', '.join(self.topics) or 'nothing'}")
+        return self.setpoints
+
+
+_SETPOINT_SOURCES = {
+    "flight": ["/setpoint/pose", "/setpoint/twist"],
+    "ulog": ["trajectory_setpoint", "vehicle_local_position_setpoint"],
+    "rosbag": ["a setpoint topic (--setpoint-topic, or a pose topic named *setpoint*)"],
+    "tum": ["(TUM files carry no setpoints)"],
+}
+
+
+def split_spec(spec: str | pathlib.Path) -> tuple[pathlib.Path, str | None]:
+    """``"log.ulg#visual_odometry"`` -> (path, name); a plain path -> (path, None)."""
+    text = str(spec)
+    if "#" in text and not pathlib.Path(text).exists():
+        path, name = text.rsplit("#", 1)
+        return pathlib.Path(path), (name or None)
+    return pathlib.Path(text), None
+
+
+def load_log(path: str | pathlib.Path, *, setpoint_topic: str | None = None, event_topic: str | None = None) -> LogData:
+    """Read any supported log (see module docstring); :class:`LogReadError` if unsupported or damaged."""
+    p = pathlib.Path(path)
+    if not p.exists():
+        raise LogReadError(f"log not found: {p}")
+    from softdrone_core import flightlog
+
+    if p.is_dir() and (p / flightlog.METADATA_FILE).exists():
+        return read_flight_log(p)
+    if p.is_dir() and (p / "metadata.yaml").exists():
+        return read_rosbag(p, setpoint_topic=setpoint_topic, event_topic=event_topic)
+    if p.is_file():
+        suffix = p.suffix.lower()
+        if p.stat().st_size == 0:
+            raise LogReadError(f"{p}: file is empty")
+        if suffix == ".ulg":
+            return read_ulog(p)
+        if suffix == ".bag":
+            return read_rosbag(p, setpoint_topic=setpoint_topic, event_topic=event_topic)
+        if suffix in (".mcap", ".db3") and (p.parent / "metadata.yaml").exists():
+            return read_rosbag(p.parent, setpoint_topic=setpoint_topic, event_topic=event_topic)
+        if suffix in TUM_SUFFIXES:
+            return read_tum(p)
+    raise LogReadError(f"{p}: unknown log type; expected {SUPPORTED}")
+
+
+def load_trajectory(spec: str | pathlib.Path, default: str | None = None) -> tuple[Trajectory, LogData]:
+    """A trajectory from ``PATH[#NAME]`` and the log it came from."""
+    path, name = split_spec(spec)
+    log = load_log(path)
+    return log.trajectory(name or (default if default in log.trajectories else None)), log
+
+
+# ---------------------------------------------------------------------------
+# softdrone flight folders
+# ---------------------------------------------------------------------------
+def read_flight_log(path: pathlib.Path) -> LogData:
+    from softdrone_core import flightlog
+
+    try:
+        f = flightlog.read_flight(path)
+    except flightlog.FlightLogError as exc:
+        raise LogReadError(str(exc)) from None
+
+    def track(name: str, tr: Any) -> Trajectory:
+        if len(tr) == 0:
+            return Trajectory.build(name, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 4)))
+        return Trajectory.build(name, tr.t_s, tr.positions_xyz, tr.orientations_quat_wxyz,
+                                tr.velocities_xyz if len(tr.velocities_xyz) == len(tr) else None)
+
+    trajs = {ESTIMATE: track(ESTIMATE, f.odometry), GROUND_TRUTH: track(GROUND_TRUTH, f.ground_truth),
+             TARGET_ESTIMATE: track(TARGET_ESTIMATE, f.target_estimate),
+             TARGET_GROUND_TRUTH: track(TARGET_GROUND_TRUTH, f.target_ground_truth)}
+    trajs = {k: v for k, v in trajs.items() if len(v)}
+    sp = f.setpoints
+    setpoints = Setpoints.build(sp.t_s, sp.positions_xyz, sp.velocities_xyz, sp.yaw_rad) if len(sp) else None
+    events = tuple(Event(e.t_s, e.name, dict(e.data)) for e in f.events)
+    topics = tuple(sorted(flightlog.TOPICS))
+    return LogData(path, "flight", trajs, setpoints, events, dict(f.metadata), f.grasp_time_s, topics)
+
+
+# ---------------------------------------------------------------------------
+# PX4 ULog
+# ---------------------------------------------------------------------------
+ULOG_POSE_TOPICS = {  # trajectory name -> uORB topic
+    "local_position": "vehicle_local_position",
+    "odometry": "vehicle_odometry",
+    "visual_odometry": "vehicle_visual_odometry",
+    "mocap_odometry": "vehicle_mocap_odometry",
+}
+_ULOG_TOPICS = list(ULOG_POSE_TOPICS.values()) + ["vehicle_attitude", "trajectory_setpoint",
+                                                   "vehicle_local_position_setpoint"]
+
+
+def _field(d: dict, *names: str) -> np.ndarray | None:
+    """The first of ``names`` present in a pyulog dataset dict (the layouts differ by PX4 version)."""
+    for n in names:
+        if n in d:
+            return np.asarray(d[n], dtype=float)
+    return None
+
+
+def _vec(d: dict, old: tuple[str, str, str], new: str) -> np.ndarray | None:
+    """A 3-vector field: pre-1.14 ``x, y, z`` or 1.14+ ``position[0..2]``."""
+    if all(n in d for n in old):
+        return np.column_stack([np.asarray(d[n], dtype=float) for n in old])
+    if all(f"{new}[{i}]" in d for i in range(3)):
+        return np.column_stack([np.asarray(d[f"{new}[{i}]"], dtype=float) for i in range(3)])
+    return None
+
+
+def _quat(d: dict) -> np.ndarray | None:
+    if all(f"q[{i}]" in d for i in range(4)):
+        return np.column_stack([np.asarray(d[f"q[{i}]"], dtype=float) for i in range(4)])
+    return None
+
+
+def quat_ned_frd_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
+    """PX4 attitude quaternions (FRD body in NED, wxyz; (N, 4)) -> FLU body in ENU, wxyz."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.asarray(q_wxyz, dtype=float).reshape(-1, 4)
+    R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    R_enu_flu = frames.R_NED_ENU @ R @ frames.R_FRD_FLU
+    return Rotation.from_matrix(R_enu_flu).as_quat()[:, [3, 0, 1, 2]]
+
+
+def yaw_ned_to_enu(yaw_ned_rad: np.ndarray) -> np.ndarray:
+    """PX4 yaw (0 = north, clockwise) -> ENU heading (0 = east, counter-clockwise)."""
+    return frames.wrap_angle(np.pi / 2.0 - np.asarray(yaw_ned_rad, dtype=float))
+
+
+def read_ulog(path: pathlib.Path) -> LogData:
+    """Positions, attitudes and setpoints from a PX4 ULog (any PX4 version with these topics)."""
+    from pyulog import ULog
+
+    try:
+        ulog = ULog(str(path), _ULOG_TOPICS)
+    except Exception as exc:  # pyulog raises ULogException, struct.error, IndexError on bad files
+        raise LogReadError(f"{path}: not a readable ULog file: {exc}") from None
+    data = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
+    # message formats = every topic type the log defines (the data of other topics is not parsed)
+    logged = tuple(sorted(set(ulog.message_formats) | set(data)))
+    t0_us = ulog.start_timestamp
+
+    def t_of(d: dict) -> np.ndarray:
+        return (np.asarray(d["timestamp"], dtype=float) - t0_us) * 1e-6
+
+    att = data.get("vehicle_attitude")
+    trajs: dict[str, Trajectory] = {}
+    for name, topic in ULOG_POSE_TOPICS.items():
+        d = data.get(topic)
+        if d is None or len(d.get("timestamp", ())) == 0:
+            continue
+        p_ned = _vec(d, ("x", "y", "z"), "position")
+        if p_ned is None:
+            continue
+        v_ned = _vec(d, ("vx", "vy", "vz"), "velocity")
+        q = _quat(d)
+        t = t_of(d)
+        if q is None and att is not None and _quat(att) is not None:  # local_position has no attitude
+            att_tr = Trajectory.build("att", t_of(att), np.zeros((len(att["timestamp"]), 3)), _quat(att))
+            q = att_tr.quat_at(np.clip(t, att_tr.t_s[0], att_tr.t_s[-1]))
+        elif q is None and "heading" in d:
+            h = np.asarray(d["heading"], dtype=float)
+            q = np.column_stack([np.cos(h / 2), np.zeros_like(h), np.zeros_like(h), np.sin(h / 2)])
+        q_enu = quat_ned_frd_to_enu_flu(q) if q is not None and np.all(np.isfinite(q)) else None
+        if q is not None and q_enu is None:
+            ok = np.all(np.isfinite(q), axis=1)
+            q_enu = np.full_like(q, np.nan)
+            if ok.any():
+                q_enu[ok] = quat_ned_frd_to_enu_flu(q[ok])
+        trajs[name] = Trajectory.build(name, t, frames.ned_to_enu(p_ned), q_enu,
+                                       None if v_ned is None else frames.ned_to_enu(v_ned))
+    if "local_position" in trajs:
+        trajs[ESTIMATE] = trajs["local_position"]
+    if "mocap_odometry" in trajs:
+        trajs[GROUND_TRUTH] = trajs["mocap_odometry"]
+
+    setpoints = None
+    for topic in ("trajectory_setpoint", "vehicle_local_position_setpoint"):
+        d = data.get(topic)
+        if d is None or len(d.get("timestamp", ())) == 0:
+            continue
+        p_ned = _vec(d, ("x", "y", "z"), "position")
+        if p_ned is None:
+            continue
+        v_ned = _vec(d, ("vx", "vy", "vz"), "velocity")
+        yaw = _field(d, "yaw")
+        sp = Setpoints.build(t_of(d), frames.ned_to_enu(p_ned), None if v_ned is None else frames.ned_to_enu(v_ned),
+                             None if yaw is None else yaw_ned_to_enu(yaw))
+        if len(sp):
+            setpoints = sp
+            break
+    if not trajs and setpoints is None:
+        raise LogReadError(f"{path}: no position topics (looked for {', '.join(ULOG_POSE_TOPICS.values())}); "
+                           f"it has: {', '.join(logged) or 'nothing'}")
+    meta = {"px4_version": ulog.msg_info_dict.get("ver_sw_release"), "sys_name": ulog.msg_info_dict.get("sys_name")}
+    return LogData(path, "ulog", trajs, setpoints, (), meta, None, logged)
+
+
+# ---------------------------------------------------------------------------
+# ROS 1 / ROS 2 bags
+# ---------------------------------------------------------------------------
+POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped",
+              "geometry_msgs/msg/TransformStamped", "nav_msgs/msg/Odometry")
+_GT_WORDS = ("mocap", "vicon", "ground_truth", "groundtruth", "vrpn", "optitrack", "qualisys")
+_EST_WORDS = ("odom", "vio", "vins", "t265", "estimate", "slam")
+
+
+def _pose_of(msg: Any, msgtype: str) -> tuple[list[float], list[float], list[float] | None]:
+    if msgtype.endswith("TransformStamped"):
+        tr = msg.transform
+        return [tr.translation.x, tr.translation.y, tr.translation.z], \
+            [tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z], None
+    pose = msg.pose.pose if msgtype.endswith(("PoseWithCovarianceStamped", "Odometry")) else msg.pose
+    p = [pose.position.x, pose.position.y, pose.position.z]
+    q = [pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z]
+    v = None
+    if msgtype.endswith("Odometry"):  # ROS: twist in child_frame_id -> world
+        lin = msg.twist.twist.linear
+        from scipy.spatial.transform import Rotation
+
+        v = list(Rotation.from_quat([q[1], q[2], q[3], q[0]]).apply([lin.x, lin.y, lin.z]))
+    return p, q, v
+
+
+def read_rosbag(path: pathlib.Path, *, setpoint_topic: str | None = None, event_topic: str | None = None) -> LogData:
+    """Pose topics of a ROS 1 / ROS 2 bag; header stamps are the clock (bag time when a header is zero)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    rows: dict[str, list] = {}
+    events: list[Event] = []
+    try:
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            topics = tuple(sorted(c.topic for c in reader.connections))
+            pose_conns = [c for c in reader.connections if c.msgtype in POSE_TYPES]
+            ev_topic = event_topic or "/mission/event"
+            ev_conns = [c for c in reader.connections if c.topic == ev_topic and c.msgtype == "std_msgs/msg/String"]
+            for conn, t_ns, raw in reader.messages(connections=pose_conns + ev_conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                if conn in ev_conns:
+                    events.append(_parse_event(msg.data, t_ns * 1e-9))
+                    continue
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                p, q, v = _pose_of(msg, conn.msgtype)
+                rows.setdefault(conn.topic, []).append((stamp if stamp > 0 else t_ns * 1e-9, p, q, v))
+    except LogReadError:
+        raise
+    except Exception as exc:  # rosbags raises several types for damaged / unsupported bags
+        raise LogReadError(f"{path}: cannot read the bag: {exc}") from None
+    if setpoint_topic is not None and setpoint_topic not in rows:
+        raise LogReadError(f"{path}: no pose topic '{setpoint_topic}'; pose topics: {', '.join(sorted(rows)) or 'none'}; "
+                           f"all topics: {', '.join(topics)}")
+    trajs: dict[str, Trajectory] = {}
+    setpoints = None
+    for topic, rs in rows.items():
+        t = np.array([r[0] for r in rs])
+        P = np.array([r[1] for r in rs])
+        Q = np.array([r[2] for r in rs])
+        V = np.array([r[3] for r in rs]) if all(r[3] is not None for r in rs) else None
+        is_sp = topic == setpoint_topic or (setpoint_topic is None and "setpoint" in topic.lower())
+        if is_sp:
+            from scipy.spatial.transform import Rotation
+
+            yaw = Rotation.from_quat(Q[:, [1, 2, 3, 0]]).as_euler("ZYX")[:, 0]
+            setpoints = Setpoints.build(t, P, V, yaw)
+            continue
+        trajs[topic] = Trajectory.build(topic, t, P, Q, V)
+        low = topic.lower()
+        if any(w in low for w in _GT_WORDS):
+            trajs.setdefault(GROUND_TRUTH, trajs[topic])
+        elif any(w in low for w in _EST_WORDS):
+            trajs.setdefault(ESTIMATE, trajs[topic])
+    if not trajs and setpoints is None:
+        raise LogReadError(f"{path}: no pose topics (types {', '.join(POSE_TYPES)}); it has: {', '.join(topics) or 'nothing'}")
+    grasp = next((e.t_s for e in events if e.name == "grasp_close"), None)
+    return LogData(path, "rosbag", trajs, setpoints, tuple(events), {}, grasp, topics)
+
+
+def _parse_event(text: str, t_s: float) -> Event:
+    try:
+        d = json.loads(text)
+        name = str(d.pop("event"))
+        return Event(float(d.pop("t_s", t_s)), name, d)
+    except (ValueError, KeyError, AttributeError, TypeError):
+        return Event(t_s, str(text), {})
+
+
+# ---------------------------------------------------------------------------
+# TUM files
+# ---------------------------------------------------------------------------
+def read_tum(path: pathlib.Path) -> LogData:
+    from evo.tools import file_interface
+
+    try:
+        traj = file_interface.read_tum_trajectory_file(str(path))
+    except Exception as exc:  # FileInterfaceException, ValueError on truncated rows
+        raise LogReadError(f"{path}: not a TUM trajectory file ('t x y z qx qy qz qw' per row): {exc}") from None
+    t = Trajectory.build(path.stem, traj.timestamps, traj.positions_xyz, traj.orientations_quat_wxyz)
+    if not all(math.isfinite(x) for x in t.t_s[:1]):
+        raise LogReadError(f"{path}: no valid rows")
+    return LogData(path, "tum", {path.stem: t}, None, (), {}, None, (path.stem,))
