@@ -124,6 +124,7 @@ class DepthNoise:
     """
 
     sigma_k_per_m: float = 0.002
+    corr_px: float = 1.5           # noise is spatially correlated over the stereo matching window (Gaussian, px)
     edge_jump_m: float = 0.02
     edge_jump_rel: float = 0.03
     edge_hole_px: int = 1          # holes are dilated by up to this many pixels (random per edge pixel)
@@ -514,10 +515,22 @@ def depth_to_mm(depth_true_m: np.ndarray, camera: PinholeCamera, model: DepthNoi
             edge |= grown & (rng.random(z.shape) < 0.5)
         valid &= ~edge
         valid &= rng.random(z.shape) >= model.dropout_prob
-        zz = zz + rng.normal(0.0, 1.0, z.shape).astype(np.float32) * (model.sigma_k_per_m * zz * zz)
+        zz = zz + _unit_noise(rng, z.shape, model.corr_px) * (model.sigma_k_per_m * zz * zz)
     mm = np.clip(np.rint(zz * 1000.0), 0, 65535).astype(np.uint16)
     mm[~valid] = 0
     return mm
+
+
+def _unit_noise(rng: np.random.Generator, shape: tuple[int, int], corr_px: float) -> np.ndarray:
+    """Zero-mean, unit-variance Gaussian noise, spatially correlated by a Gaussian of ``corr_px``."""
+    w = rng.normal(0.0, 1.0, shape).astype(np.float32)
+    if corr_px <= 0:
+        return w
+    import cv2
+
+    k = cv2.getGaussianKernel(int(2 * np.ceil(3 * corr_px) + 1), corr_px).astype(np.float64)
+    g = cv2.sepFilter2D(w, -1, k, k, borderType=cv2.BORDER_REFLECT)
+    return g / np.float32(np.sum(k**2))  # separable kernel: L2 norm of the 2-D kernel = sum(k^2)
 
 
 def depth_sigma_m(z_m: np.ndarray | float, model: DepthNoise = DepthNoise()) -> np.ndarray:

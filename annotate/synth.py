@@ -1,0 +1,236 @@
+"""``annotate synth``: render a hand-held RGB-D sweep of the tabletop scene into a rosbag + ground truth.
+
+Output directory ``OUT``::
+
+    OUT/<object>.bag        ROS 1 bag (fmt ros1), or
+    OUT/<object>/           ROS 2 bag directory (fmt sqlite3 | mcap)
+    OUT/truth.json          ground-truth sidecar (schema softdrone.synth/1, below)
+
+Topics (RealSense naming, depth aligned to colour, stamps equal): colour
+``/camera/color/image_raw`` (``sensor_msgs/Image`` rgb8) or ``.../compressed``
+(JPEG); depth ``/camera/aligned_depth_to_color/image_raw`` (16UC1 mm) or
+``.../compressedDepth`` (image_transport compressedDepth PNG); CameraInfo on
+``/camera/color/camera_info`` and ``/camera/aligned_depth_to_color/camera_info``;
+the true camera pose as ``geometry_msgs/PoseStamped`` on ``/synth/camera_pose``
+(frame ``world``).
+
+Sidecar schema ``softdrone.synth/1`` (JSON; poses are 4x4 row-major matrices,
+metres; pixels 0-based, OpenCV centre convention)::
+
+    schema, object (name), bag (file/dir name inside OUT), format, compressed, seed, fps,
+    topics {color, depth, camera_info, pose},
+    camera {name, width, height, fx, fy, cx, cy, distortion, depth_min_m, depth_max_m},
+    depth_noise {sigma_k_per_m, ...}          # sigma_z = sigma_k_per_m * z^2 (m)
+    board {cols, rows, square_m, margin_m},   # inner corners; board frame as OpenCV
+    T_world_board, T_world_object, T_board_object,
+    keypoint_names [K], keypoints_object_m [K][3],
+    occluder (bool),
+    frames [{index, stamp_ns, T_world_cam,
+             keypoints_uv_px [K] ([u, v] or null behind the camera),
+             visibility [K] (COCO: 0 outside/behind, 1 occluded, 2 visible),
+             occluder [K] ("" | "object" | "scene")}]
+
+:func:`labels_from_sidecar` turns the sidecar into simulated clicks in the
+labels format ``annotate run`` reads.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import pathlib
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from softdrone_core.bag_write import BagWriter, CameraTopics, bag_format_of
+from softdrone_core.camera import PinholeCamera, load_camera
+from softdrone_core.coco import CocoDatasetWriter
+from softdrone_core.errors import AnnotateInputError
+from softdrone_core.io import atomic_output_dir, check_output, write_json
+from softdrone_core.objects import load_object
+from softdrone_core.progress import track
+from softdrone_core.render import Renderer, RenderedFrame, look_at
+from softdrone_core.render_scene import scene_look_target, tabletop_scene
+from softdrone_core.transforms import SE3, interpolate
+
+SCHEMA = "softdrone.synth/1"
+LABELS_SCHEMA = "softdrone.labels/1"
+POSE_TOPIC = "/synth/camera_pose"
+FPS = 30.0  # D455 colour stream rate
+T0_NS = 1_700_000_000_000_000_000  # first stamp (an arbitrary wall-clock time, as a real recording has)
+
+
+@dataclass(frozen=True)
+class SynthResult:
+    out: pathlib.Path
+    bag: pathlib.Path
+    sidecar: pathlib.Path
+    coco: pathlib.Path | None
+    frames: int
+    topics: CameraTopics
+
+
+def sweep_poses(rng: np.random.Generator, target_world: np.ndarray, frames: int,
+                distance_m: tuple[float, float] = (0.5, 2.0)) -> list[SE3]:
+    """A smooth hand-held sweep around ``target_world``: T_world_cam per frame.
+
+    Azimuth sweeps 100-160 deg, elevation 30-70 deg, distance over ``distance_m``
+    (slow sinusoids with random phase); hand shake is a sum of low-frequency
+    sinusoids on the eye (+-2 cm), the look point (+-4 cm) and roll (+-8 deg).
+    """
+    s = np.linspace(0.0, 1.0, max(frames, 1))
+    a0 = rng.uniform(-np.pi, np.pi)
+    span = np.radians(rng.uniform(100, 160)) * rng.choice([-1, 1])
+    az = a0 + span * (s - 0.5 * np.sin(2 * np.pi * s) / (2 * np.pi))  # ease in/out
+    el = np.radians(50 + 20 * np.sin(2 * np.pi * (rng.uniform(0.6, 1.2) * s + rng.uniform())))
+    dmin, dmax = distance_m
+    dist = 0.5 * (dmin + dmax) + 0.5 * (dmax - dmin) * np.sin(2 * np.pi * (rng.uniform(0.8, 1.5) * s + rng.uniform()))
+
+    def wobble(amp: float, dims: int) -> np.ndarray:
+        out = np.zeros((len(s), dims))
+        for f in (1.3, 2.9, 5.3):
+            out += amp / 3 * np.sin(2 * np.pi * (f * s[:, None] * max(frames / 30.0, 1.0) + rng.uniform(size=dims)))
+        return out
+
+    eye_shake, look_shake, roll = wobble(0.02, 3), wobble(0.04, 3), wobble(np.radians(8), 1)[:, 0]
+    poses = []
+    for k in range(len(s)):
+        dirn = np.array([np.cos(el[k]) * np.cos(az[k]), np.cos(el[k]) * np.sin(az[k]), np.sin(el[k])])
+        eye = target_world + dist[k] * dirn + eye_shake[k]
+        T = look_at(eye, target_world + look_shake[k])
+        poses.append(T @ SE3.from_rotvec([0.0, 0.0, roll[k]]))
+    return poses
+
+
+def _bag_path(out: pathlib.Path, name: str, fmt: str) -> pathlib.Path:
+    return out / (f"{name}.bag" if fmt == "ros1" else name)
+
+
+def _frame_record(index: int, stamp_ns: int, f: RenderedFrame) -> dict:
+    uv = [None if not np.all(np.isfinite(p)) else [float(p[0]), float(p[1])] for p in f.keypoints_uv_px]
+    return {
+        "index": index, "stamp_ns": int(stamp_ns), "T_world_cam": f.T_world_cam.matrix().tolist(),
+        "keypoints_uv_px": uv, "visibility": [int(v) for v in f.keypoints_vis],
+        "occluder": [str(o) for o in f.keypoints_occluder],
+    }
+
+
+def run_synth(out: str | pathlib.Path, object_name: str = "medkit", board: tuple[int, int] = (8, 13),
+              square_m: float = 0.04, frames: int = 60, seed: int = 0, fmt: str = "ros1",
+              size: tuple[int, int] = (1280, 720), compressed: bool = False, coco_dir: str | pathlib.Path | None = None,
+              occluder: bool = False, overwrite: bool = False, camera: PinholeCamera | None = None,
+              clutter: int = 6, motion_blur: bool = False, jpeg_quality: int = 90,
+              val_every: int = 5) -> SynthResult:
+    """Render ``frames`` frames of a seeded sweep and write the bag, the sidecar and optionally COCO.
+
+    ``size`` resizes the D455 colour camera (default intrinsics of the paper) or
+    ``camera``. With ``coco_dir`` the ground truth (visibility from the renderer)
+    also goes straight into a COCO keypoint dataset (every ``val_every``-th frame
+    in ``val``). Outputs are atomic and never overwritten without ``overwrite``.
+    """
+    fmt = bag_format_of(fmt)
+    if frames < 1:
+        raise AnnotateInputError(f"--frames must be at least 1, got {frames}")
+    if square_m <= 0:
+        raise AnnotateInputError(f"--square must be a positive length in m, got {square_m}")
+    if min(board) < 2:
+        raise AnnotateInputError(f"--board must have at least 2x2 inner corners, got {board[0]}x{board[1]}")
+    out = pathlib.Path(out)
+    check_output(out, overwrite)
+    if coco_dir is not None:
+        check_output(coco_dir, overwrite)
+    obj = load_object(object_name)
+    cam = (camera or load_camera("d455_color"))
+    if (cam.width, cam.height) != tuple(size):
+        cam = cam.resize(int(size[0]), int(size[1]))
+    rng = np.random.default_rng(seed)
+    scene = tabletop_scene(obj, rng, board=board, square_m=square_m, clutter=clutter, occluder=occluder)
+    renderer = Renderer(scene)
+    poses = sweep_poses(rng, scene_look_target(scene), frames)
+    topics = CameraTopics().compressed() if compressed else CameraTopics()
+    T_wb, T_wo = scene.board.T_world_board, scene.T_world_object
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(atomic_output_dir(out, overwrite))
+        coco_tmp = stack.enter_context(atomic_output_dir(coco_dir, overwrite)) if coco_dir is not None else None
+        bag = _bag_path(tmp, obj.name, fmt)
+        coco = CocoDatasetWriter(coco_tmp, obj, info={"source": "annotate synth", "seed": seed}) if coco_tmp else None
+        records = []
+        with BagWriter(bag, fmt) as w:
+            for k in track(range(frames), "rendering", total=frames):
+                stamp = T0_NS + int(round(k * 1e9 / FPS))
+                # auto-exposure flicker: a few percent from frame to frame
+                light = replace(scene.lighting, exposure=scene.lighting.exposure * float(1 + 0.04 * np.sin(0.7 * k)))
+                blur_from = interpolate(poses[k - 1], poses[k], 0.6) if motion_blur and k > 0 else None
+                f = renderer.render(cam, poses[k], rng, noise=True, lighting=light, blur_from=blur_from)
+                w.write_camera_frame(stamp, f.rgb, f.depth_mm, cam, topics, compressed, jpeg_quality)
+                w.write_pose(POSE_TOPIC, stamp, poses[k])
+                records.append(_frame_record(k, stamp, f))
+                if coco is not None:
+                    split = "val" if val_every > 0 and k % val_every == val_every - 1 else "train"
+                    coco.add(split, f.rgb, f.keypoints_uv_px, f.keypoints_vis, cam, f.depth_mm,
+                             poses[k].inverse() @ T_wo, stamp, bag.name, k)
+        if coco is not None:
+            coco.close()
+            write_json(coco_tmp / "summary.json", {"producer": "annotate synth", "object": obj.name, "seed": seed,
+                                                   "counts": coco.counts(), "bag": str(out / bag.name)})
+        doc = {
+            "schema": SCHEMA, "object": obj.name, "bag": bag.name, "format": fmt, "compressed": bool(compressed),
+            "seed": int(seed), "fps": FPS,
+            "topics": {"color": topics.color, "depth": topics.depth, "camera_info": topics.camera_info, "pose": POSE_TOPIC},
+            "camera": cam.to_dict(),
+            "depth_noise": {k: getattr(scene.depth_noise, k) for k in scene.depth_noise.__dataclass_fields__},
+            "board": {"cols": scene.board.cols, "rows": scene.board.rows, "square_m": scene.board.square_m,
+                      "margin_m": scene.board.margin_m},
+            "T_world_board": T_wb.matrix().tolist(), "T_world_object": T_wo.matrix().tolist(),
+            "T_board_object": (T_wb.inverse() @ T_wo).matrix().tolist(),
+            "keypoint_names": list(obj.keypoint_names), "keypoints_object_m": obj.keypoints_m.tolist(),
+            "occluder": bool(occluder), "frames": records,
+        }
+        write_json(tmp / "truth.json", doc)
+    return SynthResult(out, _bag_path(out, obj.name, fmt), out / "truth.json",
+                       pathlib.Path(coco_dir) if coco_dir is not None else None, frames, topics)
+
+
+def load_sidecar(path: str | pathlib.Path) -> dict:
+    """Read a ``softdrone.synth/1`` sidecar (``truth.json``); a clear error for anything else."""
+    p = pathlib.Path(path)
+    if p.is_dir():
+        p = p / "truth.json"
+    if not p.is_file():
+        raise AnnotateInputError(f"ground-truth sidecar not found: {p}")
+    try:
+        doc = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise AnnotateInputError(f"{p}: not valid JSON ({exc})") from None
+    if doc.get("schema") != SCHEMA:
+        raise AnnotateInputError(f"{p}: schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
+    return doc
+
+
+def labels_from_sidecar(sidecar_path: str | pathlib.Path, frames: list[int], click_noise_px: float = 1.0,
+                        seed: int = 0) -> dict:
+    """Simulated clicks: the true pixels of visible (v=2) keypoints in ``frames`` plus uniform noise.
+
+    Noise is uniform in [-click_noise_px, +click_noise_px] per axis (a careful
+    human click). Keypoints that are not visible are ``null``. Returns the
+    ``softdrone.labels/1`` document ``annotate run`` reads.
+    """
+    doc = load_sidecar(sidecar_path)
+    rng = np.random.default_rng(seed)
+    names = doc["keypoint_names"]
+    by_index = {fr["index"]: fr for fr in doc["frames"]}
+    out_frames = []
+    for idx in frames:
+        fr = by_index.get(int(idx))
+        if fr is None:
+            raise AnnotateInputError(f"frame {idx} is not in the sidecar (frames 0..{len(doc['frames']) - 1})")
+        kps = {}
+        for name, uv, v in zip(names, fr["keypoints_uv_px"], fr["visibility"]):
+            if v == 2 and uv is not None:
+                du, dv = rng.uniform(-click_noise_px, click_noise_px, 2)
+                kps[name] = [float(uv[0] + du), float(uv[1] + dv)]
+            else:
+                kps[name] = None
+        out_frames.append({"frame": int(idx), "stamp_ns": int(fr["stamp_ns"]), "keypoints": kps})
+    return {"schema": LABELS_SCHEMA, "object": doc["object"], "bag": doc["bag"], "frames": out_frames}
