@@ -90,7 +90,7 @@ class OracleSource:
     None, from ``T_world_object_fn(stamp_s)`` (the simulator's true object pose)
     and the ``T_world_camera`` passed to :meth:`detect`. Outlier pixels read the
     depth image where there is one (as a real detector's would); without one the
-    source attaches per-keypoint depths: the true depth plus noise, outliers
+    source also attaches per-keypoint depths (used without an image): the true depth plus noise, outliers
     offset uniformly.
     """
 
@@ -133,7 +133,7 @@ class OracleSource:
         uv[~detected] = np.nan
         depth[~detected] = np.nan
         conf = np.where(detected, 1.0, 0.0)
-        return Keypoints(uv, conf, depth_m=depth if frame.depth_m is None else None, is_outlier=outlier & detected)
+        return Keypoints(uv, conf, depth_m=depth, is_outlier=outlier & detected)
 
 
 OracleKeypointSource = OracleSource

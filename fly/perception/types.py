@@ -97,7 +97,7 @@ class MeasurementRecord:
 
     ``status`` is one of ``ok``, ``no_keypoints``, ``registration_invalid``,
     ``gated`` (the smoother's Mahalanobis gate rejected it), ``reset`` (accepted
-    after the smoother re-initialised).
+    after the smoother re-initialised), ``stale`` (stamp not after the last one).
     """
 
     stamp_s: float

@@ -1,0 +1,102 @@
+"""``TargetEstimator``: camera frames + odometry -> smoothed target estimate.
+
+One frame goes through: keypoint source (trained model or oracle) -> back-projection
+with the aligned depth (or the source's per-keypoint depth) -> robust registration
+to the CAD keypoints -> ``T_world_object = T_world_body T_body_camera T_camera_object``
+with the covariance propagated -> fixed-lag smoother. It implements
+:class:`fly.interfaces.TargetTracker` (``update``/``predict``); every frame also
+leaves a :class:`~fly.perception.types.MeasurementRecord` in :attr:`last_record`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from softdrone_core.objects import ObjectModel
+from softdrone_core.transforms import SE3
+
+from .backproject import backproject_keypoints
+from .global_pose import world_object_pose
+from .keypoint_sources import KeypointSource
+from .registration import RegistrationConfig, register
+from .smoother import SmootherConfig, TargetSmoother
+from .types import CameraFrame, MeasurementRecord, TargetEstimate
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    registration: RegistrationConfig = field(default_factory=RegistrationConfig)
+    smoother: SmootherConfig = field(default_factory=SmootherConfig)
+    depth_window_px: int = 2          # median over a 5x5 window: RealSense holes and edge pixels
+    use_depth_image: bool = True      # False: use the source's per-keypoint depths even when an image exists
+
+
+class TargetEstimator:
+    """Turns (colour, depth, stamp, ``T_world_body``) into target estimates in world ENU.
+
+    ``T_body_camera`` is the camera mount (body FLU -> optical); for a hand-held or
+    fixed camera whose pose is given directly, pass the camera pose as
+    ``T_world_body`` and the identity here. ``cov_world_body`` (6x6, rotation
+    first) is the odometry's pose covariance, None for exact odometry.
+    """
+
+    def __init__(self, object_model: ObjectModel, source: KeypointSource, T_body_camera: SE3 | None = None,
+                 config: EstimatorConfig | None = None, cov_world_body: np.ndarray | None = None):
+        self.object_model = object_model
+        self.source = source
+        self.T_body_camera = T_body_camera if T_body_camera is not None else SE3.identity()
+        self.config = config or EstimatorConfig()
+        self.cov_world_body = cov_world_body
+        self.smoother = TargetSmoother(self.config.smoother)
+        self.last_record: MeasurementRecord | None = None
+
+    def measure(self, frame: CameraFrame, T_world_body: SE3) -> MeasurementRecord:
+        """Keypoints -> 3D -> registration -> world pose for one frame (no smoothing)."""
+        cfg = self.config
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
+        T_world_camera = T_world_body @ self.T_body_camera
+        kp = self.source.detect(frame, T_world_camera=T_world_camera)
+        t1 = time.perf_counter()
+        timings["keypoints_ms"] = 1e3 * (t1 - t0)
+        depth_image = frame.depth_m if cfg.use_depth_image else None
+        if depth_image is None and kp.depth_m is None:
+            points = np.full((len(kp.uv_px), 3), np.nan)
+        else:
+            points = backproject_keypoints(frame.camera, kp.uv_px, depth_image_m=depth_image, depth_m=kp.depth_m,
+                                           window_px=cfg.depth_window_px)
+        n_det = kp.num_detected
+        n_depth = int(np.isfinite(points).all(axis=1).sum())
+        if n_det == 0:
+            return MeasurementRecord(frame.stamp_s, "no_keypoints", 0, 0, 0, timings_ms=timings)
+        reg = register(self.object_model.keypoints_m, points, cfg.registration)
+        t2 = time.perf_counter()
+        timings["registration_ms"] = 1e3 * (t2 - t1)
+        if not reg.valid:
+            return MeasurementRecord(frame.stamp_s, "registration_invalid", n_det, n_depth, 0,
+                                     inlier_mask=reg.inlier_mask, timings_ms=timings)
+        T_wo, cov = world_object_pose(T_world_body, self.T_body_camera, reg.T_cam_object, reg.covariance,
+                                      self.cov_world_body)
+        return MeasurementRecord(frame.stamp_s, "ok", n_det, n_depth, reg.num_inliers, reg.T_cam_object, T_wo, cov,
+                                 reg.inlier_mask, timings_ms=timings)
+
+    def update(self, frame: CameraFrame, T_world_body: SE3) -> TargetEstimate | None:
+        """Feed one frame taken at body pose ``T_world_body``; the estimate at the frame's stamp or None."""
+        rec = self.measure(frame, T_world_body)
+        if rec.status == "ok":
+            t0 = time.perf_counter()
+            step = self.smoother.add(frame.stamp_s, rec.T_world_object, rec.covariance, rec.num_inliers)
+            timings = dict(rec.timings_ms, smoother_ms=1e3 * (time.perf_counter() - t0))
+            status = rec.status if step.status == "ok" else step.status
+            rec = MeasurementRecord(rec.stamp_s, status, rec.num_detected, rec.num_with_depth, rec.num_inliers,
+                                    rec.T_cam_object, rec.T_world_object, rec.covariance, rec.inlier_mask,
+                                    step.mahalanobis_sq, timings)
+        self.last_record = rec
+        return self.smoother.estimate(frame.stamp_s)
+
+    def predict(self, t_s: float) -> TargetEstimate | None:
+        """The estimate extrapolated to ``t_s`` under constant body twist; None before the first measurement."""
+        return self.smoother.estimate(t_s)

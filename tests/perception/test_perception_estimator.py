@@ -1,0 +1,86 @@
+"""TargetEstimator: oracle keypoints through back-projection, registration, odometry and the smoother."""
+
+import numpy as np
+import pytest
+
+from fly.interfaces import TargetTracker
+from fly.perception.estimator import EstimatorConfig, TargetEstimator
+from fly.perception.keypoint_sources import OracleConfig, OracleKeypointSource
+from fly.perception.synthetic import constant_velocity_target
+from fly.perception.types import CameraFrame
+from softdrone_core.camera import PinholeCamera, mount_transform
+from softdrone_core.objects import load_object
+from softdrone_core.transforms import SE3
+
+CAM = PinholeCamera(640, 480, 600.0, 600.0, 319.5, 239.5)
+T_BODY_CAMERA = mount_transform([0.1, 0.0, -0.05], 0.0, 30.0)
+
+
+def _body_pose(t, target):
+    """A drone 1.5 m behind and 0.8 m above the target, following it, yawed towards it."""
+    p_obj = target(t).t
+    return SE3.from_yaw(0.0, p_obj + [-1.5, 0.0, 0.8])
+
+
+def _run(source, seconds=3.0, depth_image=False):
+    obj = load_object("medkit")
+    est = TargetEstimator(obj, source, T_BODY_CAMERA)
+    out = []
+    for i in range(int(seconds * 30)):
+        t = i / 30
+        T_wb = _body_pose(t, constant_velocity_target)
+        depth = None
+        if depth_image:  # a flat plane 1 m too far: only used to check it is read
+            depth = np.full((CAM.height, CAM.width), 2.7, np.float32)
+        e = est.update(CameraFrame(t, CAM, depth_m=depth), T_wb)
+        out.append((t, e, est.last_record))
+    return out
+
+
+def _oracle(**kw):
+    return OracleKeypointSource(load_object("medkit"), OracleConfig(**kw), T_world_object_fn=constant_velocity_target)
+
+
+def test_estimator_is_a_target_tracker():
+    assert isinstance(TargetEstimator(load_object("medkit"), _oracle()), TargetTracker)
+
+
+def test_estimator_tracks_a_moving_target_seen_by_a_moving_drone():
+    out = _run(_oracle(pixel_sigma_px=1.0, depth_sigma_m=0.005, dropout_prob=0.1, outlier_prob=0.1, seed=5))
+    assert out[0][2].status == "reset" and all(r.status in ("ok", "gated") for _, _, r in out[1:])
+    late = [(t, e) for t, e, _ in out if t >= 2.0]
+    pos_err = [np.linalg.norm(e.T_world_object.t - constant_velocity_target(t).t) for t, e in late]
+    vel_err = [np.linalg.norm(e.v_world - [0.3, 0, 0]) for _, e in late]
+    assert np.median(pos_err) < 0.02 and np.sqrt(np.mean(np.square(vel_err))) < 0.05
+    assert all(e.valid and e.num_inliers >= 3 for _, e in late)
+
+
+def test_prediction_extrapolates_the_motion():
+    obj = load_object("medkit")
+    est = TargetEstimator(obj, _oracle(pixel_sigma_px=0.5, depth_sigma_m=0.002), T_BODY_CAMERA)
+    assert est.predict(0.0) is None
+    for i in range(90):
+        est.update(CameraFrame(i / 30, CAM), _body_pose(i / 30, constant_velocity_target))
+    p = est.predict(3.2)
+    assert p.stamp_s == pytest.approx(3.2)
+    assert np.linalg.norm(p.T_world_object.t - constant_velocity_target(3.2).t) < 0.03
+    assert p.age_s == pytest.approx(3.2 - 89 / 30)
+
+
+def test_frames_without_keypoints_keep_the_last_estimate_and_age_it():
+    obj = load_object("medkit")
+    est = TargetEstimator(obj, _oracle(), T_BODY_CAMERA)
+    est.update(CameraFrame(0.0, CAM), _body_pose(0.0, constant_velocity_target))
+    away = SE3.from_yaw(np.pi, _body_pose(0.0, constant_velocity_target).t)   # looking away
+    e = est.update(CameraFrame(1.0, CAM), away)
+    assert est.last_record.status == "no_keypoints" and not e.valid and e.age_s == pytest.approx(1.0)
+
+
+def test_depth_image_wins_over_oracle_depths_unless_disabled():
+    rec_img = _run(_oracle(pixel_sigma_px=0.0, depth_sigma_m=0.0), 0.1, depth_image=True)[0][2]
+    assert rec_img.status == "registration_invalid"   # a flat plane is not the object
+    obj = load_object("medkit")
+    est = TargetEstimator(obj, _oracle(pixel_sigma_px=0.0, depth_sigma_m=0.0), T_BODY_CAMERA,
+                          EstimatorConfig(use_depth_image=False))
+    est.update(CameraFrame(0.0, CAM, depth_m=np.full((480, 640), 2.7)), _body_pose(0.0, constant_velocity_target))
+    assert est.last_record.status == "reset"
