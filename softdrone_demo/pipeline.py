@@ -1,0 +1,173 @@
+"""`softdrone demo`: the whole chain on built-in sample data, through files, as a user would run it.
+
+    rendered scene (annotate synth) -> simulated clicks (labels.json) -> annotate run (COCO)
+    -> train fit + export (ONNX, ~1 min on CPU) -> fly sim (vision, med-kit, 0.5 m/s)
+    -> analyze report
+
+Each step calls one stage's public function with the previous step's output files, exactly
+what the corresponding ``softdrone`` command does, so the demo doubles as an integration run.
+The short CPU training gives a weak detector; the flight uses it only when its validation
+keypoint error is good enough and otherwise flies with oracle keypoints, and says so.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import pathlib
+import shutil
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from softdrone_core.errors import InputError
+from softdrone_core.io import check_output, write_json
+
+log = logging.getLogger(__name__)
+
+DEMO_OBJECT = "medkit"
+DEMO_SPEED_M_S = 0.5          # the paper's slowest grasp speed (10/10 successes with the med-kit)
+LABELLED_FRAMES = 3           # issue 3 acceptance: three labelled frames with +-1 px clicks
+MODEL_MAX_MEDIAN_PX = 8.0     # use the trained detector in flight only below this median keypoint error (px)
+
+
+@dataclass
+class DemoStep:
+    name: str
+    seconds: float
+    outputs: dict[str, str]
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class DemoResult:
+    out: pathlib.Path
+    steps: list[DemoStep]
+    outcome: str
+    summary_json: pathlib.Path
+
+    def outputs(self) -> dict[str, str]:
+        return {f"{s.name}: {k}": v for s in self.steps for k, v in s.outputs.items()}
+
+
+def _spread(n_frames: int, k: int) -> list[int]:
+    """k frame indices spread over a sweep of n_frames (skipping the very first and last)."""
+    return [int(round((i + 1) * (n_frames - 1) / (k + 1))) for i in range(k)]
+
+
+def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: int = 80,
+             train_minutes: float = 1.0, size: tuple[int, int] = (640, 360),
+             say: Callable[[str], None] = print) -> DemoResult:
+    """Run every stage on rendered sample data; outputs under ``out``, ``summary.json`` last."""
+    from annotate.synth import labels_from_sidecar, run_synth
+
+    out = pathlib.Path(out)
+    steps: list[DemoStep] = []
+
+    def step(name: str, fn: Callable[[], tuple[dict[str, Any], list[str]]]) -> None:
+        say(f"[{len(steps) + 1}] {name} ...")
+        t0 = time.perf_counter()
+        outputs, notes = fn()
+        dt = time.perf_counter() - t0
+        steps.append(DemoStep(name, round(dt, 1), {k: str(v) for k, v in outputs.items()}, notes))
+        for n in notes:
+            say(f"    {n}")
+        say(f"    done in {dt:.1f} s")
+
+    # Each stage writes its own output atomically; summary.json, written last, marks a complete demo.
+    # (One temporary folder for the whole demo would leave temporary paths inside the flight metadata.)
+    check_output(out, overwrite)
+    if out.exists():
+        _remove_old_demo(out)
+    out.mkdir(parents=True)
+    tmp = out
+    final = lambda p: pathlib.Path(p)  # noqa: E731
+    ctx: dict[str, Any] = {}
+
+    def synth():
+        r = run_synth(tmp / "scene", object_name=DEMO_OBJECT, frames=frames, seed=seed, fmt="ros1",
+                      size=size, compressed=True, occluder=False)
+        ctx["synth"] = r
+        return {"bag": final(r.bag), "ground truth": final(r.sidecar)}, [f"{frames} frames at {size[0]}x{size[1]}"]
+
+    def label():
+        picked = _spread(frames, LABELLED_FRAMES)
+        doc = labels_from_sidecar(ctx["synth"].sidecar, picked, click_noise_px=1.0, seed=seed)
+        p = tmp / "labels.json"
+        write_json(p, doc)
+        ctx["labels"] = p
+        return {"labels": final(p)}, [f"simulated clicks (+-1 px) in frames {picked} (stand-in for `annotate label`)"]
+
+    def annotate():
+        from annotate.pipeline import run_annotate
+
+        r = run_annotate([ctx["synth"].bag], DEMO_OBJECT, ctx["labels"], tmp / "dataset", jobs=2)
+        ctx["dataset"] = r.dataset_dir if hasattr(r, "dataset_dir") else tmp / "dataset"
+        summ = getattr(r, "summary", {}) or {}
+        notes = [f"{k}: {v}" for k, v in summ.items() if isinstance(v, (int, float, str))][:8]
+        return {"dataset": final(ctx["dataset"])}, notes
+
+    def train():
+        from train.api import run_eval, run_export, run_fit
+
+        fit = run_fit(ctx["dataset"], tmp / "train", epochs=40, input_size=(224, 128), upsample_channels=64,
+                      batch_size=8, max_minutes=train_minutes, seed=seed, workers=0, progress=False)
+        exp = run_export(tmp / "train", tmp / "model", formats=("onnx",))
+        ev = run_eval(tmp / "train", ctx["dataset"], progress=False)
+        ctx["model"] = exp.metadata_json
+        ctx["eval"] = ev
+        notes = [f"{k}: {v}" for k, v in _metrics(ev).items()]
+        return {"run": final(tmp / "train"), "model": final(exp.metadata_json)}, notes
+
+    def fly():
+        from fly.campaign import run_sim
+
+        med = _metrics(ctx["eval"]).get("median_error_px")
+        use_model = med is not None and med <= MODEL_MAX_MEDIAN_PX
+        note = (f"keypoints from the trained detector (val median error {med:.1f} px)" if use_model else
+                f"keypoints from the oracle: the {train_minutes:g}-minute CPU detector is too weak to fly "
+                f"(val median error {med if med is None else round(med, 1)} px > {MODEL_MAX_MEDIAN_PX} px); "
+                "train longer (softdrone train fit) and pass --model to fly sim")
+        r = run_sim(object_name=DEMO_OBJECT, speed=DEMO_SPEED_M_S, mode="vision",
+                    keypoints="model" if use_model else "oracle",
+                    model=ctx["model"] if use_model else None, seed=seed, out=tmp / "flight")
+        ctx["flight"] = r
+        outcome = "success" if r.success else f"failure: {r.reason}"
+        ctx["outcome"] = outcome
+        return {"flight log": final(r.log_dir)}, [note, f"outcome: {outcome}"]
+
+    def analyze():
+        from analyze.report import run_report
+
+        r = run_report([ctx["flight"].log_dir], tmp / "report")
+        outs = {"report": final(r.md_path), "summary": final(r.json_path)}
+        return outs, [f"{len(r.plots)} plots"]
+
+    for name, fn in (("render a sample scene", synth), ("label 3 frames", label),
+                     ("annotate (board poses -> COCO)", annotate), ("train + export the detector", train),
+                     ("simulated grasp mission", fly), ("analyze the flight", analyze)):
+        step(name, fn)
+
+    summary = {"schema": "softdrone.demo/1", "seed": seed, "outcome": ctx.get("outcome"),
+               "steps": [s.__dict__ for s in steps]}
+    write_json(tmp / "summary.json", summary)
+    return DemoResult(out, steps, ctx.get("outcome", "unknown"), out / "summary.json")
+
+
+def _remove_old_demo(out: pathlib.Path) -> None:
+    """--overwrite removes an earlier demo output, never a folder that does not look like one."""
+    if out.is_dir() and (not any(out.iterdir()) or (out / "summary.json").exists() or (out / "scene").is_dir()):
+        shutil.rmtree(out)
+        return
+    raise InputError(f"{out} exists and is not an earlier demo output; refusing to replace it (choose another --out)")
+
+
+def _metrics(ev: Any) -> dict[str, float]:
+    """The few evaluation figures the demo prints (whatever the evaluator reports under these names)."""
+    m = getattr(ev, "metrics", ev if isinstance(ev, dict) else {})
+    keep = ("AP", "oks_ap", "pck", "median_error_px", "mean_error_px")
+    return {k: round(float(v), 3) for k, v in (m or {}).items() if k in keep and isinstance(v, (int, float))}
+
+
+def load_summary(path: pathlib.Path) -> dict:
+    return json.loads(pathlib.Path(path).read_text())
