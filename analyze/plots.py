@@ -1,0 +1,104 @@
+"""PNG figures of the report (matplotlib, Agg backend; no display needed)."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from .campaign import SuccessRow
+from .grasp import AXES
+from .tracking import TrackingAggregate
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _readable_y(ax, min_span: float = 1.0) -> None:
+    """No offset notation, and at least ``min_span`` (cm) of y range so constant errors read plainly."""
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    lo, hi = ax.get_ylim()
+    if hi - lo < min_span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - min_span / 2, mid + min_span / 2)
+
+
+def _save(fig, path: pathlib.Path) -> pathlib.Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
+def plot_tracking(agg: TrackingAggregate, path: pathlib.Path, title: str = "tracking error (estimate - setpoint)") -> pathlib.Path:
+    """Position (and velocity) tracking error vs time to grasp, mean +- std over flights (paper Fig. 4D-G)."""
+    plt = _plt()
+    rows = 2 if len(agg.velocity_mean_m_s) else 1
+    fig, axs = plt.subplots(rows, 3, figsize=(11, 3.2 * rows), squeeze=False, sharex=True)
+    for k, ax_name in enumerate(AXES):
+        for r, (m, s, unit, scale) in enumerate([(agg.position_mean_m, agg.position_std_m, "cm", 100.0),
+                                                  (agg.velocity_mean_m_s, agg.velocity_std_m_s, "cm/s", 100.0)][:rows]):
+            ax = axs[r, k]
+            ax.fill_between(agg.t_rel_s, scale * (m[:, k] - s[:, k]), scale * (m[:, k] + s[:, k]), alpha=0.3)
+            ax.plot(agg.t_rel_s, scale * m[:, k])
+            ax.axvline(0.0, color="k", lw=0.8, ls="--")
+            _readable_y(ax)
+            ax.set_title(f"{ax_name} ({'position' if r == 0 else 'velocity'})", fontsize=9)
+            ax.set_ylabel(unit)
+            if r == rows - 1:
+                ax.set_xlabel("time to grasp (s)")
+    fig.suptitle(f"{title}, n = {agg.n_flights}", fontsize=10)
+    return _save(fig, path)
+
+
+def plot_drift(curves: list[tuple[str, np.ndarray, np.ndarray]], path: pathlib.Path) -> pathlib.Path:
+    """Aligned VIO error (estimate - mocap) per grasp axis over the alignment window, one line per flight."""
+    plt = _plt()
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.2), sharex=True)
+    for name, t_rel, err in curves:
+        for k in range(3):
+            axs[k].plot(t_rel, 100.0 * err[:, k], lw=0.8, label=name if k == 0 else None)
+    for k, ax_name in enumerate(AXES):
+        axs[k].set_title(f"drift, {ax_name}", fontsize=9)
+        axs[k].set_xlabel("time to grasp (s)")
+        axs[k].set_ylabel("cm")
+        _readable_y(axs[k])
+    if 0 < len(curves) <= 8:
+        axs[0].legend(fontsize=6)
+    return _save(fig, path)
+
+
+def plot_success(rows: list[SuccessRow], path: pathlib.Path) -> pathlib.Path:
+    """Success rate per (object, speed, mode), as the paper's Fig. 4A."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.6 * len(rows) + 2), 3.4))
+    labels = [f"{r.object}\n{r.speed_m_s:g} m/s\n{r.mode}" for r in rows]
+    x = np.arange(len(rows))
+    ax.bar(x, [100.0 * r.rate for r in rows])
+    for i, r in enumerate(rows):
+        ax.text(i, 100.0 * r.rate + 1, f"{r.successes}/{r.trials}", ha="center", fontsize=7)
+    ax.set_xticks(x, labels, fontsize=7)
+    ax.set_ylim(0, 110)
+    ax.set_ylabel("success (%)")
+    return _save(fig, path)
+
+
+def plot_error_budget(groups: list[tuple[str, np.ndarray, np.ndarray]], path: pathlib.Path) -> pathlib.Path:
+    """Worst-case total error per axis per flight (dots) against the S1 bound (bar) of each group."""
+    plt = _plt()
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.4))
+    for k, ax_name in enumerate(AXES):
+        ax = axs[k]
+        for i, (label, totals, bound) in enumerate(groups):
+            ax.bar(i, 100.0 * bound[k], color="0.85", edgecolor="0.5")
+            ax.plot(np.full(len(totals), i), 100.0 * totals[:, k], "o", ms=3)
+        ax.set_xticks(range(len(groups)), [g[0] for g in groups], fontsize=7, rotation=30)
+        ax.set_title(f"worst case vs bound, {ax_name}", fontsize=9)
+        ax.set_ylabel("cm")
+    return _save(fig, path)
