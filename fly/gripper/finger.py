@@ -1,0 +1,120 @@
+"""The soft finger built from the gripper config, and its placement on the gripper (body frame).
+
+The finger lives in its own 2-D frame (xi, eta): base centre at the origin, clamped to the
+plate along eta = 0, molded closed along a circular arc that leaves downwards (-eta) and
+curls inwards (-xi). A pair at ``base_x_m`` maps it to the body frame (FLU, m) as
+
+    (sign(base_x) (x - base_x), z - plate_z) = R(tilt) (xi, eta),   y = lateral_y
+
+with R the rotation by the base tilt (the base face is mounted on a wedge so that the straight,
+fully opened finger points outwards-down by ``base_tilt_deg``): both pairs curl towards the
+gripper centre, and the finger plane is the body x-z plane.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .cable import Cable
+from .config import GripperConfig, PairConfig
+from .fem import SoftBody
+from .material import NeoHookean
+from .mesh import TriMesh, arc_finger_mesh
+
+
+def finger_mesh(cfg: GripperConfig) -> TriMesh:
+    f, m = cfg.finger, cfg.mesh
+    return arc_finger_mesh(f.arc_radius_m, math.radians(f.arc_angle_deg), f.thickness_m, m.n_along, m.n_thick)
+
+
+def via_points(cfg: GripperConfig) -> np.ndarray:
+    """Tendon via points (K, 2) in the rest finger frame: on the arc of radius R + t/2 - inset
+    (``inset_m`` inside the outer edge) at the configured arc fractions; the first is the exit
+    at the clamped base (wound on the winch), the last is the tie point at the tip."""
+    f, t = cfg.finger, cfg.tendon
+    phi = math.radians(f.arc_angle_deg) * np.asarray(t.via_arc_fractions, dtype=float)
+    r = f.arc_radius_m + f.thickness_m / 2 - t.inset_m
+    return np.stack([-f.arc_radius_m + r * np.cos(phi), -r * np.sin(phi)], axis=-1)
+
+
+def tie_nodes(cfg: GripperConfig, mesh: TriMesh) -> np.ndarray | None:
+    """Tip-face nodes within ``tie_width_m`` of the outer edge (the tendon's anchor plate), or None."""
+    f, width = cfg.finger, cfg.tendon.tie_width_m
+    if width <= 0:
+        return None
+    depth_from_outer = f.thickness_m * (1.0 - np.arange(mesh.n_thick + 1) / mesh.n_thick)
+    j = np.flatnonzero(depth_from_outer <= width + 1e-12)
+    if len(j) < 2:
+        j = np.array([mesh.n_thick - 1, mesh.n_thick])
+    return mesh.node(mesh.n_along, j)
+
+
+def build_finger(cfg: GripperConfig) -> SoftBody:
+    """Finger mesh, foam, tendon and (optional) gravity as one :class:`SoftBody`, base clamped."""
+    mesh = finger_mesh(cfg)
+    mat = cfg.material
+    cable = Cable.through(mesh, via_points(cfg), cfg.tendon.stiffness_n_m, tie_nodes(cfg, mesh))
+    body = SoftBody(mesh, NeoHookean.from_young(mat.youngs_modulus_pa, mat.poisson_ratio), cfg.finger.depth_m,
+                    mesh.base_nodes, cable)
+    if mat.gravity:
+        body.with_gravity(mat.density_kg_m3, direction=gravity_direction_finger(cfg.placement.base_tilt_deg))
+    return body
+
+
+def pair_sign(pair: PairConfig) -> float:
+    return 1.0 if pair.base_x_m > 0 else -1.0
+
+
+def _tilt(tilt_deg: float) -> np.ndarray:
+    a = math.radians(tilt_deg)
+    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
+
+def to_body(x_finger: np.ndarray, pair: PairConfig, plate_z_m: float, lateral_y_m: float,
+            tilt_deg: float = 0.0) -> np.ndarray:
+    """Finger-frame points (K, 2) -> body-frame points (K, 3) for the finger of ``pair`` at ``lateral_y_m``."""
+    P = np.asarray(x_finger, dtype=float).reshape(-1, 2) @ _tilt(tilt_deg).T
+    return np.stack([pair.base_x_m + pair_sign(pair) * P[:, 0], np.full(len(P), lateral_y_m),
+                     plate_z_m + P[:, 1]], axis=-1)
+
+
+def body_grad_to_finger(dJ_dbody: np.ndarray, pair: PairConfig, tilt_deg: float = 0.0) -> np.ndarray:
+    """Chain rule through :func:`to_body`: dJ/d(body points) (K, 3) -> dJ/d(finger points) (K, 2)."""
+    d = np.asarray(dJ_dbody, dtype=float).reshape(-1, 3)
+    return np.stack([pair_sign(pair) * d[:, 0], d[:, 2]], axis=-1) @ _tilt(tilt_deg)
+
+
+def gravity_direction_finger(tilt_deg: float) -> np.ndarray:
+    """Body -z in the finger frame (the same for both pairs: the mirror leaves z alone)."""
+    return _tilt(tilt_deg).T @ np.array([0.0, -1.0])
+
+
+def tip_point(mesh: TriMesh, x: np.ndarray) -> np.ndarray:
+    """Fingertip (2,): centre of the tip face (mean of the last row of nodes), finger frame."""
+    return np.asarray(x).reshape(-1, 2)[mesh.tip_nodes].mean(axis=0)
+
+
+def tip_weights(mesh: TriMesh) -> np.ndarray:
+    """(N,) weights with tip = weights @ nodes."""
+    w = np.zeros(mesh.n_nodes)
+    w[mesh.tip_nodes] = 1.0 / len(mesh.tip_nodes)
+    return w
+
+
+def lower_frustum_plane(position_m: tuple[float, float, float], yaw_deg: float, pitch_down_deg: float,
+                        lower_half_fov_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lower face of a camera frustum in the body frame (FLU): point p (the camera centre) and the
+    outward unit normal n, so that body points x with (p - x) . n > 0 lie on the frustum's side.
+
+    The camera looks along body +x rotated by yaw about z, pitched down by ``pitch_down_deg``;
+    its lower image edge is ``lower_half_fov_deg`` below the optical axis (for a pinhole,
+    atan((height - cy) / fy))."""
+    a = math.radians(pitch_down_deg + lower_half_fov_deg)       # lower edge below the horizontal
+    yaw = math.radians(yaw_deg)
+    fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    # the lower face contains the camera's lateral axis and the lower-edge ray fwd cos a - z sin a;
+    # its outward normal points away from the optical axis: -fwd sin a - z cos a
+    n = -math.sin(a) * fwd - math.cos(a) * np.array([0.0, 0.0, 1.0])
+    return np.asarray(position_m, dtype=float), n
