@@ -1,0 +1,187 @@
+"""The I/O layer of the single-purpose commands (``analyze drift | tracking | pose | bounds``).
+
+Each ``run_*`` reads its inputs, calls the library functions and writes the optional outputs;
+the CLI only parses options and prints what these return.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from softdrone_core.errors import AnalyzeInputError
+from softdrone_core.io import check_output, write_json
+
+from .bounds import ErrorBounds, GripperDimensions, error_bounds
+from .clock import estimate_clock_offset
+from .drift import MAX_DIFF_S, WINDOW_S, DriftResult, compute_drift
+from .flight import FlightAnalysis, analyze_log, object_dimensions
+from .grasp import GRASP_EVENT, R_world_grasp
+from .pose import PoseErrorResult, pose_error_of_log
+from .readers import ESTIMATE, GROUND_TRUTH, LogData, load_log, split_spec
+from .tracking import TrackingAggregate, TrackingResult, aggregate_tracking, compute_tracking
+
+
+def parse_window(text: str | float | None) -> float | None:
+    """``"9"`` -> 9.0 s; ``"all"`` -> None (the whole overlap)."""
+    if text is None or (isinstance(text, str) and text.strip().lower() == "all"):
+        return None
+    try:
+        w = float(text)
+    except ValueError:
+        raise AnalyzeInputError(f"--window: expected seconds or 'all', got '{text}'") from None
+    if not np.isfinite(w) or w <= 0:
+        raise AnalyzeInputError(f"--window: expected a positive number of seconds, got {text}")
+    return w
+
+
+@dataclass(frozen=True)
+class DriftRun:
+    result: DriftResult
+    grasp_time_source: str  # "given" | "event" | "end of overlap"
+    exported: tuple[pathlib.Path, ...] = ()
+    json_path: pathlib.Path | None = None
+
+
+def _grasp_from(logs: list[LogData]) -> float | None:
+    for log in logs:
+        ev = next((e for e in log.events if e.name == GRASP_EVENT), None)
+        if ev is not None:
+            return float(ev.t_s)
+        if log.grasp_time_s is not None:
+            return float(log.grasp_time_s)
+    return None
+
+
+def run_drift(ref_spec: str, est_spec: str, *, window_s: float | None = WINDOW_S, t_grasp_s: float | None = None,
+              clock_offset: str | float = 0.0, max_diff_s: float = MAX_DIFF_S, export_dir: pathlib.Path | None = None,
+              json_out: pathlib.Path | None = None, overwrite: bool = False) -> DriftRun:
+    """Drift of ``est_spec`` against ``ref_spec`` (``PATH[#NAME]`` each; flight folders default to
+    ground_truth / estimate). ``clock_offset``: seconds added to the estimate's stamps, or ``"auto"``."""
+    ref_path, ref_name = split_spec(ref_spec)
+    est_path, est_name = split_spec(est_spec)
+    ref_log = load_log(ref_path)
+    est_log = ref_log if est_path == ref_path else load_log(est_path)
+    ref = ref_log.trajectory(ref_name or (GROUND_TRUTH if GROUND_TRUTH in ref_log.trajectories else None))
+    est = est_log.trajectory(est_name or (ESTIMATE if ESTIMATE in est_log.trajectories else None))
+    if isinstance(clock_offset, str) and clock_offset.strip().lower() == "auto":
+        offset = estimate_clock_offset(ref, est).offset_s
+    else:
+        try:
+            offset = float(clock_offset)
+        except ValueError:
+            raise AnalyzeInputError(f"--clock-offset: expected seconds or 'auto', got '{clock_offset}'") from None
+    source = "given"
+    if t_grasp_s is None:
+        source = "event"
+        t_ref, t_est = _grasp_from([ref_log]), _grasp_from([est_log])
+        if t_ref is not None:
+            t_grasp_s = t_ref
+        elif t_est is not None:
+            t_grasp_s = t_est + offset  # an event on the estimate's clock -> the reference clock
+    if t_grasp_s is None:
+        # no grasp: nothing is cropped at the end (so 'all' equals evo_ape on the input files);
+        # the "drift at grasp" is then that of the last associated pose
+        t_grasp_s = float(max(ref.t_s[-1], est.t_s[-1] + offset))
+        source = "end of the logs"
+    R_wg = R_world_grasp(t_grasp_s, None, ref)
+    result = compute_drift(ref, est, t_grasp_s, R_wg, window_s=window_s, max_diff_s=max_diff_s, clock_offset_s=offset)
+    exported: tuple[pathlib.Path, ...] = ()
+    if export_dir is not None:
+        exported = result.export_tum(export_dir, overwrite=overwrite)
+    if json_out is not None:
+        check_output(json_out, overwrite)
+        write_json(json_out, {"ref": str(ref_spec), "est": str(est_spec), "grasp_time_source": source,
+                              **result.summary()})
+    return DriftRun(result, source, exported, json_out)
+
+
+@dataclass(frozen=True)
+class TrackingRun:
+    results: list[tuple[pathlib.Path, TrackingResult]]
+    aggregate: TrackingAggregate
+    notes: list[str] = field(default_factory=list)
+    outputs: dict[str, pathlib.Path] = field(default_factory=dict)
+
+
+def _grasp_or_peak(log: LogData, given: float | None, notes: list[str]) -> float:
+    if given is not None:
+        return float(given)
+    t = _grasp_from([log])
+    if t is not None:
+        return t
+    sp = log.require_setpoints()
+    speed = np.linalg.norm(sp.velocities_xyz, axis=1) if sp.has_velocity() else \
+        np.linalg.norm(np.gradient(sp.positions_xyz, sp.t_s, axis=0), axis=1) if len(sp) > 1 else np.zeros(len(sp))
+    k = int(np.argmax(speed))
+    notes.append(f"{log.path.name}: no grasp event; t = 0 at the peak setpoint speed ({sp.t_s[k]:.2f} s)")
+    return float(sp.t_s[k])
+
+
+def run_tracking(inputs: list[pathlib.Path], *, against: str = ESTIMATE, t_grasp_s: float | None = None,
+                 setpoint_topic: str | None = None, out: pathlib.Path | None = None,
+                 overwrite: bool = False) -> TrackingRun:
+    """Tracking error of each log (flight folder, ULog, bag) against its setpoints; mean +- std over all."""
+    notes: list[str] = []
+    results = []
+    for path in inputs:
+        p, name = split_spec(path)
+        log = load_log(p, setpoint_topic=setpoint_topic)
+        sp = log.require_setpoints()
+        actual = log.trajectory(name or against)
+        t_g = _grasp_or_peak(log, t_grasp_s, notes)
+        R_wg = R_world_grasp(t_g, sp, actual)
+        results.append((p, compute_tracking(sp, actual, t_g, R_wg, name or against)))
+    agg = aggregate_tracking([r for _, r in results])
+    outputs: dict[str, pathlib.Path] = {}
+    if out is not None:
+        from softdrone_core.io import atomic_output_dir
+
+        from .plots import plot_tracking
+
+        with atomic_output_dir(out, overwrite) as tmp:
+            plot_tracking(agg, tmp / "tracking.png", title=f"tracking error ({against} - setpoint)")
+            write_json(tmp / "tracking.json", {
+                "flights": [{"path": str(p), **r.summary()} for p, r in results],
+                "at_grasp_mean_m": agg.at_grasp_position_mean_m, "at_grasp_std_m": agg.at_grasp_position_std_m,
+                "notes": notes})
+        outputs = {"plot": out / "tracking.png", "json": out / "tracking.json"}
+    return TrackingRun(results, agg, notes, outputs)
+
+
+def run_pose(inputs: list[pathlib.Path], t_plan_s: float | None = None) -> list[tuple[pathlib.Path, PoseErrorResult]]:
+    out = []
+    for p in inputs:
+        log = load_log(p)
+        t_g = _grasp_from([log])
+        est = log.trajectories.get(ESTIMATE) or log.trajectories.get(GROUND_TRUTH)
+        if t_g is None:
+            raise AnalyzeInputError(f"{p}: no grasp event: the grasp frame needs the direction of flight at the grasp")
+        R_wg = R_world_grasp(t_g, log.setpoints, est)
+        out.append((p, pose_error_of_log(log, R_wg, t_plan_s)))
+    return out
+
+
+@dataclass(frozen=True)
+class BoundsRun:
+    objects: dict[str, ErrorBounds]
+    flights: list[FlightAnalysis]
+
+
+def run_bounds(objects: list[str], flights: list[pathlib.Path], gripper: GripperDimensions = GripperDimensions(),
+               window_s: float | None = WINDOW_S) -> BoundsRun:
+    """S1 bounds per object and, for flights, the worst-case totals against them."""
+    from softdrone_core.objects import builtin_object_names, load_object
+
+    names = objects or ([] if flights else builtin_object_names())
+    bounds = {n: error_bounds(load_object(n).dimensions_m, gripper) for n in names}
+    analyses = []
+    for f in flights:
+        a = analyze_log(load_log(f), window_s=window_s)
+        if a.bounds is None:
+            meta_dims = object_dimensions(a.metadata)  # raises the reason
+            raise AnalyzeInputError(f"{f}: cannot compute bounds from object dimensions {list(meta_dims)}")
+        analyses.append(a)
+    return BoundsRun(bounds, analyses)
