@@ -1,0 +1,1 @@
+"""Hardware backends of the flight interfaces: gripper board (serial, GPIO) and cameras (RealSense, bag replay)."""
