@@ -63,8 +63,10 @@ class ControllerConfig:
     k_R: tuple[float, float, float] = (2.0, 2.0, 0.64)     # N m / rad   (J w^2)
     k_W: tuple[float, float, float] = (0.18, 0.18, 0.144)  # N m s / rad (2 zeta w J)
     adaptive: bool = True
-    gamma_f: float = 6.0                      # adaptation gain, N / (m/s) / s
-    k_af: float = 3.0                         # weight of e_p in the adaptation signal, 1/s
+    # adaptation gain per world axis, N / (m/s) / s (the paper's scalar gamma as a diagonal; ours:
+    # vertical 8 recovers a 148 g payload in ~2.3 s, horizontal 2 keeps a 1 m step from creeping)
+    gamma_f: tuple[float, float, float] = (2.0, 2.0, 8.0)
+    k_af: float = 1.5                         # weight of e_p in the adaptation signal, 1/s (ours: no step overshoot)
     theta_max_n: float = 5.0                  # projection ball radius for theta_f, N (~0.4 m g)
     projection_epsilon: float = 0.1           # width of the smooth projection boundary layer (fraction)
     max_tilt_rad: float = 0.7                 # ~40 deg, limit on the commanded thrust direction
@@ -75,7 +77,7 @@ class ControllerConfig:
             raise ConfigError(f"ControllerConfig.mass_kg must be positive, got {self.mass_kg}")
         if not 0.0 < self.max_tilt_rad < math.pi / 2:
             raise ConfigError(f"ControllerConfig.max_tilt_rad must be in (0, pi/2), got {self.max_tilt_rad}")
-        if self.theta_max_n <= 0 or self.gamma_f < 0:
+        if self.theta_max_n <= 0 or min(self.gamma_f) < 0:
             raise ConfigError("ControllerConfig: theta_max_n must be > 0 and gamma_f >= 0")
 
 
@@ -193,9 +195,9 @@ class GeometricAdaptiveController:
         # adaptive law, paper eq. 23, with the smooth projection onto |theta| <= theta_max
         if adapt and c.adaptive and dt_s > 0.0:
             gam = c.gamma_f
-            yx = gam * (evx + c.k_af * epx)
-            yy = gam * (evy + c.k_af * epy)
-            yz = gam * (evz + c.k_af * epz)
+            yx = gam[0] * (evx + c.k_af * epx)
+            yy = gam[1] * (evy + c.k_af * epy)
+            yz = gam[2] * (evz + c.k_af * epz)
             tmax2 = c.theta_max_n * c.theta_max_n
             eps = c.projection_epsilon
             n2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]

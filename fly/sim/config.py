@@ -73,8 +73,8 @@ class EstimateConfig:
     vio_position_noise_m: float = 0.002
     vio_velocity_noise_m_s: float = 0.01
     vio_bias_time_constant_s: float = 2.0
-    vio_bias_sigma_m_s: float = 0.0011
-    vio_bias_sigma_per_speed: float = 0.0012                # (m/s of bias) per (m/s of speed)
+    vio_bias_sigma_m_s: float = 0.00122                     # calibrated: 2 cm after 9 s at 0.5 m/s (paper)
+    vio_bias_sigma_per_speed: float = 0.00244               # calibrated: 7 cm after 9 s at 3 m/s (paper)
     attitude_noise_rad: float = 0.002                       # attitude estimate noise (both modes)
 
 

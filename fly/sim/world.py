@@ -37,7 +37,8 @@ class SimWorld:
     """Physics + controller + estimate. ``rng`` drives the estimate noise (seeded runs repeat)."""
 
     def __init__(self, cfg: SimConfig | None = None, rng: np.random.Generator | None = None,
-                 p_world=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> None:
+                 p_world=(0.0, 0.0, 0.0), yaw_rad: float = 0.0, airborne: bool = False) -> None:
+        """``airborne``: start armed, hovering at ``p_world`` (rotors at hover thrust) instead of landed."""
         self.cfg = cfg or SimConfig()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.body = Quadrotor(self.cfg.vehicle, self.cfg.surfaces, p_world, yaw_rad)
@@ -51,6 +52,10 @@ class SimWorld:
         self._est_att = [0.0, 0.0, 0.0]
         self._update_estimate(0.0)
         self._pace_origin: tuple[float, float] | None = None
+        if airborne and not self.body.on_ground:
+            hover = self.body.mass_kg * 9.81 / 4.0
+            self.body.thrusts = [hover] * 4
+            self.arm()
 
     # ---- clock ---------------------------------------------------------
     @property
