@@ -23,6 +23,7 @@ with ``cornerSubPix`` at full resolution. Boards that touch the image border
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import cv2
@@ -160,7 +161,7 @@ def canonical_order(corners_px: np.ndarray, board: Board, gray: np.ndarray) -> n
     if a[0] * b[1] - a[1] * b[0] < 0:
         g = g[:, ::-1]
     if (board.cols + board.rows) % 2 == 1:
-        if _first_square_brightness(g, gray) > _square_brightness(g, gray, -2, -2):
+        if _square_brightness(g, gray, 0, 0) > _square_brightness(g, gray, -2, -2):
             g = g[::-1, ::-1]   # first square is white: half turn
     else:
         if np.sum(g[-1, -1]) < np.sum(g[0, 0]):
@@ -181,10 +182,6 @@ def _square_brightness(g: np.ndarray, gray: np.ndarray, r: int, c: int) -> float
     return float(gray[y0:y1, x0:x1].mean())
 
 
-def _first_square_brightness(g: np.ndarray, gray: np.ndarray) -> float:
-    return _square_brightness(g, gray, 0, 0)
-
-
 # ---------------------------------------------------------------------------
 # pose
 # ---------------------------------------------------------------------------
@@ -201,10 +198,17 @@ def board_pose_from_corners(corners_px: np.ndarray, board: Board, camera: Pinhol
     return SE3(cv2.Rodrigues(rvec)[0], tvec.ravel()), rms
 
 
-def find_board(image: np.ndarray, board: Board, camera: PinholeCamera,
-               max_rms_px: float = MAX_RMS_PX, border_px: float = BORDER_MARGIN_PX) -> BoardResult:
-    """Detect the board in an RGB or grey image and estimate its pose, or say why not."""
+def find_board(image: np.ndarray, board: Board, camera: PinholeCamera, max_rms_px: float = MAX_RMS_PX,
+               border_px: float = BORDER_MARGIN_PX, timings: dict[str, float] | None = None) -> BoardResult:
+    """Detect the board in an RGB or grey image and estimate its pose, or say why not.
+
+    ``timings`` (optional) accumulates seconds under "detect" and "pnp".
+    """
+    t0 = time.perf_counter()
     corners, method = find_corners(image, board)
+    t1 = time.perf_counter()
+    if timings is not None:
+        timings["detect"] = timings.get("detect", 0.0) + t1 - t0
     if corners is None:
         return BoardResult(None, "not_found")
     h, w = image.shape[:2]
@@ -212,6 +216,8 @@ def find_board(image: np.ndarray, board: Board, camera: PinholeCamera,
             or np.any(corners[:, 1] > h - 0.5 - border_px)):
         return BoardResult(None, "partial")
     T, rms = board_pose_from_corners(corners, board, camera)
+    if timings is not None:
+        timings["pnp"] = timings.get("pnp", 0.0) + time.perf_counter() - t1
     if not np.isfinite(rms) or rms > max_rms_px or T.t[2] <= 0:
         return BoardResult(None, "rms", rms)
     return BoardResult(BoardPose(T, corners, rms, method), "ok", rms)

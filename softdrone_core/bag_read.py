@@ -364,8 +364,11 @@ class TopicInfo:
         return {k: getattr(self, k) for k in ("topic", "msgtype", "count", "rate_hz", "width", "height", "encoding", "kind")}
 
 
-def list_topics(path: str | pathlib.Path) -> list[TopicInfo]:
-    """Every topic with type, message count, rate (from log times) and, for images, resolution."""
+def list_topics(path: str | pathlib.Path, quick: bool = False) -> list[TopicInfo]:
+    """Every topic with type, message count, rate (from log times) and, for images, resolution.
+
+    ``quick`` reads only the first message of each topic (counts from the bag index, no rate).
+    """
     p = pathlib.Path(path)
     with _OpenBag(p) as reader:
         by_topic: dict[str, list] = collections.defaultdict(list)
@@ -401,6 +404,8 @@ def list_topics(path: str | pathlib.Path) -> list[TopicInfo]:
                     first = t_ns if first is None else first
                     last = t_ns
                     n += 1
+                    if quick:
+                        break
             except Exception as exc:
                 raise BagReadError(f"{p}: corrupt or unreadable message data on '{topic}' ({_why(exc)})") from None
             rate = (n - 1) / ((last - first) * 1e-9) if n > 1 and last > first else None

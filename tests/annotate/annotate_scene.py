@@ -121,3 +121,103 @@ def degrade(rgb: np.ndarray, blur_px: int = 0, noise_sigma: float = 0.0, gamma: 
     if noise_sigma > 0:
         img += np.random.default_rng(seed).normal(0, noise_sigma / 255.0, img.shape).astype(np.float32)
     return np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+# ---------------------------------------------------------------------------
+# a whole bag with ground truth
+# ---------------------------------------------------------------------------
+COLOR, DEPTH, INFO = "/cam/color/image_raw", "/cam/aligned_depth_to_color/image_raw", "/cam/color/camera_info"
+T0_NS = 1_700_000_000_000_000_000
+# medkit on the table beside the board: object z up = -board z, x along board x
+T_BOARD_OBJECT = SE3(np.diag([1.0, -1.0, -1.0]), [0.50, 0.24, 0.0])
+TEST_CAMERA = PinholeCamera(640, 360, 400.0, 400.0, 319.5, 179.5, name="test")
+
+
+def medkit_box() -> Box:
+    return Box((0.50, 0.24), (0.13, 0.20, 0.07))
+
+
+@dataclass
+class SceneBag:
+    path: object
+    camera: PinholeCamera
+    board: Board
+    T_cam_board: list            # per frame, SE3 or None (no board in view)
+    keypoints_board: np.ndarray  # (K, 3) ground truth in the board frame
+    stamps_ns: list
+    hidden: np.ndarray           # (frames, K) bool: keypoint behind something (ground-truth depth test)
+    uv_gt: np.ndarray            # (frames, K, 2) projected ground truth
+
+
+def sweep_poses(board: Board, n: int, yaw0: float = -40.0, yaw1: float = 60.0, distance_m: float = 1.0) -> list[SE3]:
+    target = (0.36, 0.24)
+    return [look_at_board(board, distance_m, yaw, 38.0 + 6.0 * np.sin(k), 8.0 * np.cos(k), target_xy_m=target)
+            for k, yaw in enumerate(np.linspace(yaw0, yaw1, n))]
+
+
+def write_scene_bag(path, obj, n: int = 12, fmt: str = "ros1", occluder: Box | None = None, encoding: str = "rgb8",
+                    no_board_frames: tuple[int, ...] = (), camera: PinholeCamera = TEST_CAMERA,
+                    board: Board = Board(8, 13, 0.04), with_depth: bool = True, with_info: bool = True,
+                    poses: list[SE3] | None = None, depth_offset_ns: int = 2_000_000) -> SceneBag:
+    """Render ``n`` frames of the board + medkit box and write them into a bag with ground truth."""
+    import annotate_bagutil as bagutil
+    from softdrone_core import bag_read as br
+
+    ts, r1 = bagutil.store(fmt), fmt == "ros1"
+    kps = T_BOARD_OBJECT @ obj.keypoints_m
+    poses = poses or sweep_poses(board, n)
+    msgs, Ts, stamps, hidden, uvs = [], [], [], [], []
+    for i, T in enumerate(poses):
+        t = T0_NS + i * 33_333_333
+        if i in no_board_frames:   # camera turned away: looks at empty floor
+            T = SE3.from_rotvec([np.pi / 2, 0.0, 0.0]) @ T
+            rgb, dep = np.full((camera.height, camera.width, 3), 90, np.uint8), np.full((camera.height, camera.width), 2.0, np.float32)
+            Ts.append(None)
+        else:
+            rgb, dep = render(camera, board, T, medkit_box(), occluder)
+            Ts.append(T)
+        p_cam = T @ kps
+        uv, _ = camera.project(p_cam)
+        h = np.zeros(len(kps), bool)
+        for k, (u, v) in enumerate(uv):
+            if np.isfinite(u) and camera.in_image(np.array([[u, v]]))[0]:
+                d = dep[int(round(v)), int(round(u))]
+                h[k] = np.isfinite(d) and d < p_cam[k, 2] - 0.015
+        hidden.append(h)
+        uvs.append(uv)
+        stamps.append(t)
+        if encoding == "jpeg":
+            msgs.append((COLOR, br.COMPRESSED, t, bagutil.compressed_msg(ts, t, bagutil.jpeg(rgb), "rgb8; jpeg compressed bgr8", r1)))
+        elif encoding == "rgb8":
+            msgs.append((COLOR, br.IMAGE, t, bagutil.image_msg(ts, t, rgb, "rgb8", r1)))
+        else:
+            msgs.append((COLOR, br.IMAGE, t, bagutil.image_msg(ts, t, rgb[..., 0].copy(), encoding, r1)))
+        if with_depth:
+            mm = br.depth_m_to_mm(dep)
+            msgs.append((DEPTH, br.IMAGE, t + depth_offset_ns,
+                         bagutil.image_msg(ts, t + depth_offset_ns, mm, "16UC1", r1)))
+        if with_info:
+            msgs.append((INFO, br.CAMERA_INFO, t, bagutil.camera_info_msg(ts, t, camera, r1)))
+    bagutil.write_bag(path, msgs, fmt)
+    return SceneBag(path, camera, board, Ts, kps, stamps, np.array(hidden), np.array(uvs))
+
+
+def labels_doc(scene: SceneBag, obj, frames: tuple[int, ...], noise_px: float = 1.0, seed: int = 0,
+               bag_name: str | None = None, by_stamp: bool = True) -> dict:
+    """Simulated clicks: ground-truth pixels of the visible keypoints + uniform noise of +-noise_px."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in frames:
+        kp = {}
+        for k, name in enumerate(obj.keypoint_names):
+            uv = scene.uv_gt[i, k]
+            if np.isfinite(uv).all() and scene.camera.in_image(uv[None], 3)[0] and not scene.hidden[i, k]:
+                kp[name] = [float(x) for x in uv + rng.uniform(-noise_px, noise_px, 2)]
+        fr = {"frame": i, "keypoints": kp}
+        if by_stamp:
+            fr["stamp_ns"] = int(scene.stamps_ns[i])
+        out.append(fr)
+    import pathlib
+
+    return {"schema": "softdrone.labels/1", "object": obj.name, "bag": bag_name or pathlib.Path(scene.path).name,
+            "frames": out}
