@@ -9,9 +9,12 @@ Written offline by ``softdrone fly gripper optimize`` (FEM), read by the mission
       observation: {front_winch_rad: 1.2, rear_winch_rad: 1.5}   # target-observation state
       pre_grasp:   {front_winch_rad: 2.4, rear_winch_rad: 1.5}   # pre-grasp state
 
-A state may carry diagnostics (``contraction_m``, objective terms, fingertip
-positions); the mission reads only the winch angles. Winch angle 0 = tendon
-slack = fingers in their molded, closed shape.
+A state may carry diagnostics (``front_contraction_m``, objective terms, camera
+clearances, fingertip positions) and the file a ``provenance`` block (config, its
+hash, method); the mission reads only the winch angles. Winch angle 0 = tendon
+slack = fingers in their molded, closed shape. The shipped
+``sample_data/gripper_states.yaml`` is the output of the optimiser on the shipped
+``sample_data/gripper.yaml``.
 """
 
 from __future__ import annotations

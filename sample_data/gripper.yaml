@@ -2,8 +2,8 @@
 # along a circular arc, each opened by a tendon on its outer edge wound on a winch.
 # Read by `softdrone fly gripper optimize` (FEM, fly/gripper/); body frame FLU, SI units.
 finger:
-  arc_radius_m: 0.055        # centre-line radius of the molded (closed) arc
-  arc_angle_deg: 120.0       # arc from the base (leaving downwards) to the tip
+  arc_radius_m: 0.050        # centre-line radius of the molded (closed) arc
+  arc_angle_deg: 150.0       # arc from the base (leaving downwards) to the tip
   thickness_m: 0.0316        # paper: square 31.6 mm cross-section
   depth_m: 0.0316            # out-of-plane depth (plane strain), same square section
 mesh:
