@@ -23,7 +23,7 @@ from .global_pose import world_object_pose
 from .keypoint_sources import KeypointSource
 from .registration import RegistrationConfig, register
 from .smoother import SmootherConfig, TargetSmoother
-from .types import CameraFrame, MeasurementRecord, TargetEstimate
+from .types import CameraFrame, Keypoints, MeasurementRecord, TargetEstimate
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,7 @@ class EstimatorConfig:
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     smoother: SmootherConfig = field(default_factory=SmootherConfig)
     depth_window_px: int = 2          # median over a 5x5 window: RealSense holes and edge pixels
+    depth_foreground_gap_m: float | None = 0.02   # median of the nearest depth cluster (None: whole window)
     use_depth_image: bool = True      # False: use the source's per-keypoint depths even when an image exists
 
 
@@ -52,6 +53,7 @@ class TargetEstimator:
         self.cov_world_body = cov_world_body
         self.smoother = TargetSmoother(self.config.smoother)
         self.last_record: MeasurementRecord | None = None
+        self.last_keypoints: Keypoints | None = None
 
     def measure(self, frame: CameraFrame, T_world_body: SE3) -> MeasurementRecord:
         """Keypoints -> 3D -> registration -> world pose for one frame (no smoothing)."""
@@ -60,6 +62,7 @@ class TargetEstimator:
         t0 = time.perf_counter()
         T_world_camera = T_world_body @ self.T_body_camera
         kp = self.source.detect(frame, T_world_camera=T_world_camera)
+        self.last_keypoints = kp
         t1 = time.perf_counter()
         timings["keypoints_ms"] = 1e3 * (t1 - t0)
         depth_image = frame.depth_m if cfg.use_depth_image else None
@@ -67,7 +70,7 @@ class TargetEstimator:
             points = np.full((len(kp.uv_px), 3), np.nan)
         else:
             points = backproject_keypoints(frame.camera, kp.uv_px, depth_image_m=depth_image, depth_m=kp.depth_m,
-                                           window_px=cfg.depth_window_px)
+                                           window_px=cfg.depth_window_px, foreground_gap_m=cfg.depth_foreground_gap_m)
         n_det = kp.num_detected
         n_depth = int(np.isfinite(points).all(axis=1).sum())
         if n_det == 0:

@@ -89,9 +89,9 @@ class OracleSource:
     The true pose comes from ``frame.truth`` (``T_cam_object``) or, when that is
     None, from ``T_world_object_fn(stamp_s)`` (the simulator's true object pose)
     and the ``T_world_camera`` passed to :meth:`detect`. Outlier pixels read the
-    depth image where there is one (as a real detector's would); without one the
-    source also attaches per-keypoint depths (used without an image): the true depth plus noise, outliers
-    offset uniformly.
+    depth image where there is one (as a real detector's would). The source also
+    attaches per-keypoint depths, used when there is no image: the true depth
+    plus noise, outliers offset uniformly.
     """
 
     name = "oracle"

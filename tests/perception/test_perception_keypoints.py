@@ -94,3 +94,12 @@ def test_unknown_source_lists_known_ones():
     with pytest.raises(FlightInputError, match="known: model, oracle"):
         create_source("magic", load_object("medkit"))
     assert {"model", "oracle"} <= set(known_sources())
+
+
+def test_depth_on_a_silhouette_uses_the_nearer_cluster():
+    D = np.full((20, 20), 3.0)          # background
+    D[:, :10] = 1.5                       # object edge at column 10
+    D[:, :10] += np.linspace(0, 0.004, 10)
+    uv = np.array([[10.0, 10.0]])         # window: 2 object columns, 3 background columns
+    assert depth_at_pixels(D, uv, 2)[0] == pytest.approx(1.5, abs=0.005)
+    assert depth_at_pixels(D, uv, 2, foreground_gap_m=None)[0] == pytest.approx(3.0)

@@ -1,0 +1,409 @@
+"""``fly perceive``: replay colour, depth and odometry from a bag through the ``TargetEstimator``.
+
+Inputs: any rosbag ``bag_read`` reads; the pose of the camera comes from
+``/vehicle/odometry`` (nav_msgs/Odometry, body pose; the ``front`` mount of
+``drone.yaml`` gives ``T_body_camera``), a camera-pose topic such as
+``/synth/camera_pose`` (geometry_msgs/PoseStamped, ``T_world_camera``), or, when
+the bag has neither, the camera frame itself is the world. Ground truth is the
+renderer's sidecar (``truth.json``, schema ``softdrone.synth/1``:
+``T_world_object`` and per-frame ``T_world_cam``).
+
+Outputs in ``OUT``: ``estimates.csv`` (one row per colour frame: measurement,
+smoothed estimate, status, timings), ``errors.csv`` + the error-vs-distance
+table in ``summary.json`` when there is ground truth (the paper's Fig. 3E-F),
+``overlays/*.png`` (detected keypoints, the CAD keypoints reprojected with the
+measured and the smoothed pose), ``summary.json`` (rate, counts, resolved options).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+
+from softdrone_core.bag_read import BagReadError, guess_topics, iter_synced, list_topics, read_camera_info
+from softdrone_core.camera import PinholeCamera, load_drone
+from softdrone_core.errors import FlightInputError
+from softdrone_core.io import atomic_output_dir, check_output, write_json
+from softdrone_core.objects import ObjectModel, load_object
+from softdrone_core.progress import track
+from softdrone_core.transforms import SE3, interpolate
+
+from .estimator import EstimatorConfig, TargetEstimator
+from .keypoint_sources import KeypointSource, ModelSource, ModelSourceConfig, OracleConfig, OracleKeypointSource
+from .types import CameraFrame, MeasurementRecord, TargetEstimate
+
+SIDECAR_SCHEMA = "softdrone.synth/1"
+ODOMETRY_TYPES = ("nav_msgs/msg/Odometry",)
+POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped")
+BODY_POSE_TOPICS = ("/vehicle/odometry",)
+CAMERA_POSE_TOPICS = ("/synth/camera_pose",)
+DISTANCE_BIN_M = 0.25
+
+
+# ---------------------------------------------------------------------------
+# inputs
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GroundTruth:
+    """The sidecar's target pose (static scene) and per-frame camera poses by stamp."""
+
+    T_world_object: SE3
+    camera_poses: dict[int, SE3]
+    object_name: str
+
+
+def load_ground_truth(path: str | pathlib.Path) -> GroundTruth:
+    """Read a ``softdrone.synth/1`` sidecar (the file or the folder holding ``truth.json``)."""
+    p = pathlib.Path(path)
+    if p.is_dir():
+        p = p / "truth.json"
+    if not p.exists():
+        raise FlightInputError(f"ground-truth sidecar not found: {p}")
+    try:
+        doc = json.loads(p.read_text())
+        if doc.get("schema") != SIDECAR_SCHEMA:
+            raise FlightInputError(f"{p}: schema is {doc.get('schema')!r}, expected '{SIDECAR_SCHEMA}'")
+        T_wo = SE3.from_matrix(np.asarray(doc["T_world_object"], dtype=float))
+        cams = {int(f["stamp_ns"]): SE3.from_matrix(np.asarray(f["T_world_cam"], dtype=float)) for f in doc["frames"]}
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise FlightInputError(f"{p}: not a JSON sidecar ({exc})") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FlightInputError(f"{p}: malformed sidecar ({type(exc).__name__}: {exc})") from None
+    return GroundTruth(T_wo, cams, str(doc.get("object", "")))
+
+
+@dataclass(frozen=True)
+class PoseTrack:
+    """Poses by stamp (sorted), interpolated geodesically between samples."""
+
+    stamps_ns: np.ndarray
+    poses: list[SE3]
+    topic: str
+    kind: str                 # "body" (odometry) or "camera"
+
+    def at(self, stamp_ns: int, max_gap_ns: int = 100_000_000) -> SE3 | None:
+        """The pose at ``stamp_ns``, None outside the track or across a gap over ``max_gap_ns``."""
+        s = self.stamps_ns
+        j = int(np.searchsorted(s, stamp_ns))
+        if j < len(s) and s[j] == stamp_ns:
+            return self.poses[j]
+        if j == 0 or j == len(s) or s[j] - s[j - 1] > max_gap_ns:
+            return None
+        return interpolate(self.poses[j - 1], self.poses[j], float((stamp_ns - s[j - 1]) / (s[j] - s[j - 1])))
+
+
+def _pose_of(msg: Any) -> SE3:
+    pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
+    p, q = pose.position, pose.orientation
+    return SE3.from_quat_wxyz([q.w, q.x, q.y, q.z], [p.x, p.y, p.z])
+
+
+def read_pose_track(bag: str | pathlib.Path, topic: str, kind: str) -> PoseTrack:
+    """All poses of an Odometry / PoseStamped / PoseWithCovarianceStamped topic, by header stamp."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    p = pathlib.Path(bag)
+    stamps, poses = [], []
+    try:
+        with AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            if not conns:
+                raise BagReadError(f"{p}: no topic '{topic}'")
+            bad = [c.msgtype for c in conns if c.msgtype not in ODOMETRY_TYPES + POSE_TYPES]
+            if bad:
+                raise BagReadError(f"{p}: topic '{topic}' has type {bad[0]}, expected a pose or odometry message")
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                s = msg.header.stamp
+                ns = int(s.sec) * 1_000_000_000 + int(s.nanosec)
+                T = _pose_of(msg)
+                if np.all(np.isfinite(T.t)) and np.all(np.isfinite(T.R)):   # NaN odometry is dropped, not used
+                    stamps.append(ns if ns > 0 else int(t_ns))
+                    poses.append(T)
+    except BagReadError:
+        raise
+    except Exception as exc:  # rosbags raises several types for unreadable data
+        raise BagReadError(f"{p}: cannot read poses from '{topic}' ({type(exc).__name__}: {exc})") from None
+    if not poses:
+        raise BagReadError(f"{p}: topic '{topic}' has no valid poses")
+    order = np.argsort(stamps, kind="stable")
+    return PoseTrack(np.asarray(stamps, dtype=np.int64)[order], [poses[i] for i in order], topic, kind)
+
+
+def find_pose_track(bag: pathlib.Path, topics: list, pose_topic: str | None) -> PoseTrack | None:
+    """The odometry or camera-pose track to use (``pose_topic`` overrides the guess)."""
+    by_name = {t.topic: t for t in topics}
+    if pose_topic is not None:
+        if pose_topic not in by_name:
+            raise BagReadError(f"{bag}: no topic '{pose_topic}'; topics: {', '.join(sorted(by_name))}")
+        kind = "body" if "Odometry" in by_name[pose_topic].msgtype or pose_topic in BODY_POSE_TOPICS else "camera"
+        return read_pose_track(bag, pose_topic, kind)
+    for name in BODY_POSE_TOPICS:
+        if name in by_name:
+            return read_pose_track(bag, name, "body")
+    for name in CAMERA_POSE_TOPICS:
+        if name in by_name:
+            return read_pose_track(bag, name, "camera")
+    return None
+
+
+# ---------------------------------------------------------------------------
+# outputs
+# ---------------------------------------------------------------------------
+CSV_FIELDS = (
+    "stamp_ns", "t_s", "status", "num_detected", "num_with_depth", "num_inliers",
+    "meas_x", "meas_y", "meas_z", "meas_qw", "meas_qx", "meas_qy", "meas_qz",
+    "est_x", "est_y", "est_z", "est_qw", "est_qx", "est_qy", "est_qz",
+    "est_vx", "est_vy", "est_vz", "est_wx", "est_wy", "est_wz", "est_sigma_t_m", "est_sigma_r_rad",
+    "est_valid", "mahalanobis_sq", "keypoints_ms", "registration_ms", "smoother_ms", "total_ms",
+)
+
+
+def _pose_cols(T: SE3 | None) -> list:
+    if T is None:
+        return [""] * 7
+    return [*np.round(T.t, 6), *np.round(T.quat_wxyz(), 7)]
+
+
+def _row(stamp_ns: int, t_s: float, rec: MeasurementRecord, est: TargetEstimate | None, total_ms: float) -> list:
+    row: list = [stamp_ns, round(t_s, 6), rec.status, rec.num_detected, rec.num_with_depth, rec.num_inliers]
+    row += _pose_cols(rec.T_world_object)
+    if est is None:
+        row += [""] * 16
+    else:
+        P = est.covariance
+        row += _pose_cols(est.T_world_object)
+        row += [*np.round(est.v_world, 5), *np.round(est.omega_world, 5)]
+        row += [round(float(np.sqrt(np.trace(P[3:, 3:]))), 6), round(float(np.sqrt(np.trace(P[:3, :3]))), 6)]
+        row += [int(est.valid)]
+    m = rec.mahalanobis_sq
+    row += ["" if not np.isfinite(m) else round(m, 3)]
+    row += [round(rec.timings_ms.get(k, float("nan")), 3) for k in ("keypoints_ms", "registration_ms", "smoother_ms")]
+    return row + [round(total_ms, 3)]
+
+
+def draw_overlay(rgb: np.ndarray, camera: PinholeCamera, object_model: ObjectModel, uv_detected: np.ndarray | None,
+                 inliers: np.ndarray | None, T_cam_meas: SE3 | None, T_cam_est: SE3 | None, text: str) -> np.ndarray:
+    """BGR overlay: detections (green inlier / red outlier), CAD keypoints under the measured (blue
+    circles) and smoothed (yellow crosses) pose, the object's skeleton under the smoothed pose."""
+    img = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
+    if T_cam_est is not None:
+        uv, front = camera.project(T_cam_est @ object_model.keypoints_m)
+        for i, j in object_model.skeleton:
+            if front[i] and front[j]:
+                cv2.line(img, tuple(np.round(uv[i]).astype(int)), tuple(np.round(uv[j]).astype(int)), (0, 200, 255), 1)
+        for p in uv[front]:
+            cv2.drawMarker(img, tuple(np.round(p).astype(int)), (0, 255, 255), cv2.MARKER_CROSS, 10, 1)
+    if T_cam_meas is not None:
+        uv, front = camera.project(T_cam_meas @ object_model.keypoints_m)
+        for p in uv[front]:
+            cv2.circle(img, tuple(np.round(p).astype(int)), 6, (255, 128, 0), 1)
+    if uv_detected is not None:
+        for k, p in enumerate(uv_detected):
+            if np.all(np.isfinite(p)):
+                ok = inliers is not None and k < len(inliers) and inliers[k]
+                cv2.circle(img, tuple(np.round(p).astype(int)), 3, (0, 220, 0) if ok else (0, 0, 255), -1)
+    cv2.putText(img, text, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    return img
+
+
+def error_table(rows: list[dict], bin_m: float = DISTANCE_BIN_M) -> list[dict]:
+    """Median translation (m) / rotation (deg) errors of measurement and estimate per distance bin."""
+    if not rows:
+        return []
+    d = np.array([r["distance_m"] for r in rows])
+    out = []
+    for lo in np.arange(np.floor(d.min() / bin_m) * bin_m, d.max() + 1e-9, bin_m):
+        sel = [r for r in rows if lo <= r["distance_m"] < lo + bin_m]
+        if not sel:
+            continue
+
+        def med(key: str) -> float | None:
+            v = [r[key] for r in sel if r[key] is not None and np.isfinite(r[key])]
+            return round(float(np.median(v)), 5) if v else None
+
+        out.append({"distance_m": [round(float(lo), 3), round(float(lo + bin_m), 3)], "frames": len(sel),
+                    "measured": sum(r["meas_t_err_m"] is not None for r in sel),
+                    "meas_t_err_m": med("meas_t_err_m"), "meas_r_err_deg": med("meas_r_err_deg"),
+                    "est_t_err_m": med("est_t_err_m"), "est_r_err_deg": med("est_r_err_deg")})
+    return out
+
+
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PerceiveOptions:
+    color_topic: str | None = None
+    depth_topic: str | None = None
+    camera_info_topic: str | None = None
+    pose_topic: str | None = None
+    mount: str = "front"                       # drone.yaml camera used with body odometry
+    overlay_every: int = 1                     # write every n-th overlay PNG (0: none)
+    max_frames: int | None = None
+    oracle: OracleConfig = field(default_factory=OracleConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    backend: str = "onnxruntime"               # model runtime: onnxruntime | torch
+
+
+@dataclass(frozen=True)
+class PerceiveResult:
+    out: pathlib.Path
+    estimates_csv: pathlib.Path
+    summary_json: pathlib.Path
+    overlays: pathlib.Path | None
+    frames: int
+    measured: int
+    rate_hz: float
+    errors: list[dict]
+
+
+def _make_source(object_model: ObjectModel, model: str | pathlib.Path | None, truth: GroundTruth | None,
+                 oracle: bool, opts: PerceiveOptions) -> KeypointSource:
+    if oracle:
+        if truth is None:
+            raise FlightInputError("the oracle keypoint source needs the ground-truth sidecar (--oracle SIDECAR)")
+        T_wo = truth.T_world_object
+        return OracleKeypointSource(object_model, opts.oracle, T_world_object_fn=lambda t: T_wo)
+    if model is None:
+        raise FlightInputError("give a keypoint model (--model MODEL) or the oracle (--oracle SIDECAR)")
+    return ModelSource(object_model, ModelSourceConfig(pathlib.Path(model), backend=opts.backend))
+
+
+def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: str = "medkit",
+                 model: str | pathlib.Path | None = None, oracle: str | pathlib.Path | None = None,
+                 truth: str | pathlib.Path | None = None, options: PerceiveOptions | None = None,
+                 overwrite: bool = False, on_frame: Callable[[TargetEstimate | None], None] | None = None) -> PerceiveResult:
+    """Replay ``bag`` through the estimator (model or oracle keypoints) and write the outputs to ``out``."""
+    opts = options or PerceiveOptions()
+    bag = pathlib.Path(bag)
+    if not bag.exists():
+        raise FlightInputError(f"bag not found: {bag}")
+    out = pathlib.Path(out)
+    check_output(out, overwrite)
+    obj = load_object(object_name)
+    gt_path = oracle if oracle is not None else truth
+    gt = load_ground_truth(gt_path) if gt_path is not None else None
+    if gt is not None and gt.object_name and gt.object_name != obj.name:
+        raise FlightInputError(f"sidecar {gt_path} is for object '{gt.object_name}', not '{obj.name}'")
+    source = _make_source(obj, model, gt, oracle is not None, opts)
+
+    topics = list_topics(bag)
+    guess = guess_topics(topics)
+    color = opts.color_topic or guess.color
+    depth = opts.depth_topic or guess.depth
+    info = opts.camera_info_topic or guess.camera_info
+    if color is None:
+        raise FlightInputError(f"{bag}: no colour image topic; give --color-topic")
+    if info is None:
+        raise FlightInputError(f"{bag}: no CameraInfo topic; give --camera-info-topic")
+    camera = read_camera_info(bag, info)
+    track_ = find_pose_track(bag, topics, opts.pose_topic)
+    if track_ is not None and track_.kind == "body":
+        mounts = load_drone().cameras
+        if opts.mount not in mounts:
+            raise FlightInputError(f"unknown camera mount '{opts.mount}'; known: {', '.join(sorted(mounts))}")
+        T_body_camera = mounts[opts.mount].T_body_camera
+    else:
+        T_body_camera = SE3.identity()   # the track is the camera pose (or there is none: camera = world)
+    est = TargetEstimator(obj, source, T_body_camera, opts.estimator)
+
+    n = measured = no_pose = 0
+    proc_s = 0.0
+    t0_ns: int | None = None
+    err_rows: list[dict] = []
+    with atomic_output_dir(out, overwrite) as tmp:
+        overlay_dir = tmp / "overlays" if opts.overlay_every > 0 else None
+        if overlay_dir is not None:
+            overlay_dir.mkdir()
+        with open(tmp / "estimates.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(CSV_FIELDS)
+            for c_raw, d_raw in track(iter_synced(bag, color, depth), "perceive"):
+                if opts.max_frames is not None and n >= opts.max_frames:
+                    break
+                stamp_ns = c_raw.stamp_ns
+                t0_ns = stamp_ns if t0_ns is None else t0_ns
+                t_s = (stamp_ns - t0_ns) * 1e-9
+                rgb = c_raw.decode()
+                depth_m = d_raw.decode() if d_raw is not None else None
+                if track_ is None:
+                    T_wb = SE3.identity()
+                else:
+                    T_wb = track_.at(stamp_ns)
+                if T_wb is None:     # no odometry at this stamp: never guess a pose
+                    no_pose += 1
+                    n += 1
+                    continue
+                frame = CameraFrame(t_s, camera, rgb, depth_m)
+                tic = time.perf_counter()
+                e = est.update(frame, T_wb)
+                dt_ms = 1e3 * (time.perf_counter() - tic)
+                proc_s += dt_ms * 1e-3
+                rec = est.last_record
+                measured += rec.T_world_object is not None
+                w.writerow(_row(stamp_ns, t_s, rec, e, dt_ms))
+                if on_frame is not None:
+                    on_frame(e)
+                T_world_cam = T_wb @ T_body_camera
+                if gt is not None:
+                    err_rows.append(_errors(gt, T_world_cam, rec, e, stamp_ns))
+                if overlay_dir is not None and n % opts.overlay_every == 0:
+                    T_cam_est = T_world_cam.inverse() @ e.T_world_object if e is not None else None
+                    kp = est.last_keypoints
+                    text = f"t={t_s:6.2f}s {rec.status} inliers={rec.num_inliers}/{rec.num_detected}"
+                    img = draw_overlay(rgb, camera, obj, None if kp is None else kp.uv_px, rec.inlier_mask,
+                                       rec.T_cam_object, T_cam_est, text)
+                    cv2.imwrite(str(overlay_dir / f"{n:06d}.png"), img)
+                n += 1
+        errors = error_table(err_rows)
+        if err_rows:
+            with open(tmp / "errors.csv", "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=list(err_rows[0]))
+                w.writeheader()
+                w.writerows(err_rows)
+        rate = (n - no_pose) / proc_s if proc_s > 0 else float("nan")
+        summary = {
+            "producer": "fly perceive", "bag": str(bag), "object": obj.name,
+            "source": "oracle" if oracle is not None else "model", "model": None if model is None else str(model),
+            "topics": {"color": color, "depth": depth, "camera_info": info,
+                       "pose": None if track_ is None else track_.topic,
+                       "pose_kind": None if track_ is None else track_.kind},
+            "frames": n, "frames_without_pose": no_pose, "measured": measured,
+            "processing_rate_hz": None if not np.isfinite(rate) else round(rate, 2),
+            "errors_vs_distance": errors, "options": _plain(asdict(opts)),
+        }
+        write_json(tmp / "summary.json", summary)
+    return PerceiveResult(out, out / "estimates.csv", out / "summary.json",
+                          out / "overlays" if opts.overlay_every > 0 else None, n, measured, rate, errors)
+
+
+def _errors(gt: GroundTruth, T_world_cam: SE3, rec: MeasurementRecord, e: TargetEstimate | None,
+            stamp_ns: int) -> dict:
+    T_cam_true = T_world_cam.inverse() @ gt.T_world_object
+    row: dict = {"stamp_ns": stamp_ns, "distance_m": round(float(np.linalg.norm(T_cam_true.t)), 4),
+                 "status": rec.status, "meas_t_err_m": None, "meas_r_err_deg": None,
+                 "est_t_err_m": None, "est_r_err_deg": None}
+    if rec.T_cam_object is not None:
+        dt, dr = rec.T_cam_object.distance_to(T_cam_true)
+        row["meas_t_err_m"], row["meas_r_err_deg"] = round(dt, 5), round(float(np.degrees(dr)), 3)
+    if e is not None:
+        dt, dr = e.T_world_object.distance_to(gt.T_world_object)
+        row["est_t_err_m"], row["est_r_err_deg"] = round(dt, 5), round(float(np.degrees(dr)), 3)
+    return row
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, pathlib.Path):
+        return str(obj)
+    return obj
