@@ -1,0 +1,117 @@
+"""Drift: equal to evo_ape on real TUM pairs (evo's test data), recovers injected drift, clear errors."""
+
+import json
+import pathlib
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+from analyze.drift import compute_drift
+from analyze.readers import load_log
+from analyze.run import run_drift
+from analyze.trajectory import Trajectory
+from softdrone_core.errors import AnalyzeInputError
+from softdrone_core.paths import sample_data_dir
+from softdrone_core.transforms import SE3
+
+from analyze_synth import drift_profile, expected_vertical_drift, grasp_axes, write_flight
+
+TUM = sample_data_dir() / "logs" / "tum"
+REF, EST = TUM / "freiburg1_xyz-groundtruth.txt", TUM / "freiburg1_xyz-rgbdslam.txt"
+STATS = ("rmse", "mean", "median", "std", "min", "max", "sse")
+
+
+def _evo_ape_in_process(ref_path, est_path) -> dict:
+    """What ``evo_ape tum REF EST -a`` computes, through evo's own API (main_ape.ape)."""
+    from evo import main_ape
+    from evo.core import metrics, sync
+    from evo.tools import file_interface
+
+    ref = file_interface.read_tum_trajectory_file(str(ref_path))
+    est = file_interface.read_tum_trajectory_file(str(est_path))
+    ref, est = sync.associate_trajectories(ref, est, max_diff=0.01)
+    res = main_ape.ape(ref, est, metrics.PoseRelation.translation_part, align=True, correct_scale=False)
+    return dict(res.stats)
+
+
+def test_drift_over_the_whole_log_equals_evo_ape_on_a_real_tum_pair():
+    run = run_drift(str(REF), str(EST), window_s=None)
+    ref = _evo_ape_in_process(REF, EST)
+    for k in STATS:
+        assert abs(run.result.ape[k] - ref[k]) <= 1e-9, k
+    assert run.result.n_poses > 700 and run.grasp_time_source == "end of the logs"
+
+
+def test_drift_in_a_window_equals_evo_ape_on_the_exported_tum_files(tmp_path):
+    t_mid = float(np.median(load_log(REF).trajectory().t_s))
+    run = run_drift(str(REF), str(EST), window_s=9.0, t_grasp_s=t_mid, export_dir=tmp_path / "tum")
+    ref_txt, est_txt = run.exported
+    exported = load_log(ref_txt).trajectory()
+    assert exported.t_s[0] >= t_mid - 9.0 and exported.t_s[-1] <= t_mid
+    ref = _evo_ape_in_process(ref_txt, est_txt)
+    for k in STATS:
+        assert abs(run.result.ape[k] - ref[k]) <= 1e-9, k
+    full = run_drift(str(REF), str(EST), window_s=None)
+    assert run.result.n_poses < full.result.n_poses  # the window really cropped
+
+
+@pytest.mark.slow
+def test_drift_equals_the_evo_ape_command_line(tmp_path):
+    """The real CLI (evo_ape tum ref est -a --save_results) on the exported files."""
+    t_mid = float(np.median(load_log(REF).trajectory().t_s))
+    run = run_drift(str(REF), str(EST), window_s=9.0, t_grasp_s=t_mid, export_dir=tmp_path)
+    evo_ape = pathlib.Path(sys.executable).with_name("evo_ape")
+    zip_path = tmp_path / "res.zip"
+    subprocess.run([str(evo_ape), "tum", str(run.exported[0]), str(run.exported[1]), "-a", "--no_warnings",
+                    "--save_results", str(zip_path)], check=True, capture_output=True, timeout=120)
+    with zipfile.ZipFile(zip_path) as z:
+        stats = json.loads(z.read("stats.json"))
+    for k in STATS:
+        assert abs(run.result.ape[k] - stats[k]) <= 1e-9, k
+
+
+def test_drift_recovers_an_injected_drift_through_a_rigid_vio_frame(tmp_path):
+    """VIO = truth + known vertical drift, expressed in a VIO world rotated 40 deg and shifted 3 m."""
+    t_g, curv = 11.0, 0.002
+    f = load_log(write_flight(tmp_path / "f", t_grasp_s=t_g, curvature=curv, heading_rad=0.7))
+    est, gt = f.trajectories["estimate"], f.trajectories["ground_truth"]
+    T_vio_world = SE3.from_rpy(0.05, -0.03, 0.7, t=[3.0, -1.0, 0.5])
+    est_vio = Trajectory.build("vio", est.t_s, est.positions_xyz @ T_vio_world.R.T + T_vio_world.t,
+                               est.orientations_quat_wxyz)
+    r = compute_drift(gt, est_vio, t_g, grasp_axes(0.7), window_s=9.0)
+    expected = np.array([0.0, 0.0, expected_vertical_drift(t_g, curv)])
+    assert expected[2] > 0.02  # a drift worth recovering
+    np.testing.assert_allclose(r.drift_at_grasp_grasp_m, expected, atol=0.005)
+    # the frame offset is removed everywhere in the window: the aligned error is the injected drift profile
+    profile = drift_profile(r.t_rel_s + t_g, t_g, curv)
+    np.testing.assert_allclose(r.errors_grasp_m[:, 2], profile, atol=0.005)
+    np.testing.assert_allclose(r.errors_grasp_m[:, :2], 0.0, atol=0.005)
+    assert r.drift_at_grasp_t_rel_s == pytest.approx(0.0, abs=0.02)
+
+
+def _line(name, t, offset=0.0):
+    t = np.asarray(t, float)
+    return Trajectory.build(name, t, np.column_stack([t, 0.5 * t ** 2, np.sin(t)]) + offset)
+
+
+def test_drift_without_time_overlap_names_both_spans():
+    with pytest.raises(AnalyzeInputError, match="no overlap in time.*reference.*estimate"):
+        compute_drift(_line("ref", np.arange(0, 5, 0.1)), _line("est", np.arange(10, 15, 0.1)), 4.0)
+
+
+def test_drift_with_fewer_than_three_associated_poses_is_refused():
+    ref = _line("ref", np.arange(0, 5, 0.1))
+    est = _line("est", [1.0, 2.0, 2.55, 3.45])  # only two stamps match within 10 ms
+    with pytest.raises(AnalyzeInputError, match="only 2 poses associated.*at least 3"):
+        compute_drift(ref, est, 5.0, window_s=None)
+
+
+def test_drift_window_outside_the_data_and_bad_window_are_clear():
+    ref, est = _line("ref", np.arange(0, 5, 0.1)), _line("est", np.arange(0, 5, 0.1))
+    with pytest.raises(AnalyzeInputError, match="no poses of the reference in the window"):
+        compute_drift(ref, est, -20.0)
+    with pytest.raises(AnalyzeInputError, match="positive number of seconds"):
+        compute_drift(ref, est, 4.0, window_s=-1.0)
