@@ -150,7 +150,7 @@ class SimWorld:
     def estimate(self) -> VehicleState:
         """The vehicle's own estimate (what the mission sees)."""
         a = self._est_att
-        q = SE3(self.body.R_world_body @ so3_exp(np.array(a)), np.zeros(3)).quat_wxyz if any(a) else self.body.q
+        q = SE3(self.body.R_world_body @ so3_exp(np.array(a)), np.zeros(3)).quat_wxyz() if any(a) else self.body.q
         return self._vehicle_state(self._est_p, self._est_v, q)
 
     @property
