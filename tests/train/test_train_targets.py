@@ -1,0 +1,60 @@
+"""trt_pose targets and loss, and their round trip through the runtime's peak parser."""
+
+import numpy as np
+import pytest
+import torch
+
+from softdrone_core.keypoint_model import parse_cmap
+from train.targets import generate_cmap, generate_paf, masked_mse, to_map_coords
+
+
+def test_cmap_peak_is_one_at_the_keypoint_and_falls_as_exp_minus_d2_over_sigma2():
+    cmap = generate_cmap(np.array([[[10.0, 5.0]]]), (16, 32), sigma=2.0)
+    assert cmap.shape == (1, 16, 32)
+    assert cmap[0, 5, 10] == pytest.approx(1.0)
+    assert cmap[0, 5, 13] == pytest.approx(np.exp(-9 / 4), rel=1e-5)
+    assert cmap[0, 7, 11] == pytest.approx(np.exp(-5 / 4), rel=1e-5)
+
+
+def test_missing_keypoints_leave_their_channel_empty_and_instances_take_the_max():
+    uv = np.array([[[3.0, 3.0], [np.nan, np.nan]], [[3.5, 3.0], [8.0, 8.0]]])
+    cmap = generate_cmap(uv, (12, 12), sigma=1.0)
+    assert cmap[0].max() == pytest.approx(1.0) and cmap[0].max() <= 1.0
+    assert cmap[1, 8, 8] == pytest.approx(1.0)
+    assert generate_cmap(uv[:1], (12, 12), 1.0)[1].max() == 0.0
+
+
+@pytest.mark.parametrize("uv_net", [(41.3, 22.7), (10.0, 50.2), (97.6, 6.1)])
+def test_parse_cmap_recovers_the_keypoint_from_its_target(uv_net):
+    stride = 4
+    uv = np.array([[uv_net]])
+    cmap = generate_cmap(to_map_coords(uv, stride), (16, 32), sigma=1.0)
+    found, conf = parse_cmap(cmap, threshold=0.1, window=5, stride=stride)
+    assert np.allclose(found[0], uv_net, atol=0.35 * stride)   # sub-pixel: well below one cmap pixel
+    assert conf[0] > 0.5
+
+
+def test_paf_holds_unit_vectors_along_the_link_and_nothing_far_away():
+    uv = np.array([[[2.0, 4.0], [12.0, 4.0]]])           # horizontal link at row 4
+    paf = generate_paf(uv, [(0, 1)], (10, 16), sigma=1.0)
+    assert paf.shape == (2, 10, 16)
+    assert paf[1, 4, 7] == pytest.approx(1.0)            # x (column) component
+    assert paf[0, 4, 7] == pytest.approx(0.0)            # y (row) component
+    assert abs(paf[:, 9, :]).max() < 1e-6                 # 5 rows away
+    assert abs(paf[:, 4, 15]).max() < 1e-3                # beyond the segment end
+
+
+def test_paf_of_an_invisible_end_is_empty():
+    uv = np.array([[[2.0, 4.0], [np.nan, np.nan]]])
+    assert np.abs(generate_paf(uv, [(0, 1)], (10, 16), 1.0)).max() == 0.0
+
+
+def test_masked_mse_ignores_masked_regions_and_handles_empty_paf():
+    pred = torch.zeros(1, 2, 4, 4)
+    target = torch.zeros(1, 2, 4, 4)
+    target[:, :, :2] = 1.0                                # error only in the top half
+    mask = torch.ones(1, 1, 4, 4)
+    assert float(masked_mse(pred, target, mask)) == pytest.approx(0.5)
+    mask[:, :, :2] = 0.0
+    assert float(masked_mse(pred, target, mask)) == 0.0
+    assert float(masked_mse(pred[:, :0], target[:, :0], mask)) == 0.0

@@ -1,0 +1,108 @@
+"""Training configuration (``train.yaml``): frozen dataclasses, unknown keys rejected.
+
+Defaults follow the paper (912x256 input: the bottom half of a 1280x720 frame,
+75 epochs) and trt_pose (``resnet18_baseline_att``, 256 upsample channels, Adam
+lr 1e-3 with /10 steps, cmap stdev 0.025, threshold 0.1, refine window 5).
+CPU runs lower ``model.input_size`` (e.g. [456, 128]) and
+``model.upsample_channels`` (e.g. 64): plain options of the same model code.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass, field
+from typing import Literal
+
+from softdrone_core.config import from_dict, load_config
+from softdrone_core.keypoint_model import ARCHITECTURE
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    architecture: str = ARCHITECTURE             # paper: trt_pose resnet18_baseline_att
+    upsample_channels: int = 256                 # trt_pose default
+    input_size: tuple[int, int] = (912, 256)     # paper: bottom half of 1280x720 resized to 912x256
+    crop: Literal["bottom_half", "full"] = "bottom_half"  # paper: bottom half of the frame
+    pretrained: str | None = None                # torchvision resnet18 state_dict (.pth) on disk
+
+    def __post_init__(self) -> None:
+        if self.upsample_channels < 1:
+            raise ValueError(f"upsample_channels must be positive, got {self.upsample_channels}")
+        if min(self.input_size) < 32:
+            raise ValueError(f"input_size must be at least 32x32, got {list(self.input_size)}")
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """The paper's augmentations: rotation, translation, scale, brightness/contrast."""
+
+    enabled: bool = True
+    rotation_deg: float = 15.0
+    translation_frac: float = 0.1                 # of the input width/height
+    scale_range: tuple[float, float] = (0.8, 1.2)
+    brightness: float = 0.2                       # +- fraction of full scale
+    contrast: float = 0.2                         # +- gain around 1
+
+    def __post_init__(self) -> None:
+        if not 0 < self.scale_range[0] <= self.scale_range[1]:
+            raise ValueError(f"scale_range must be 0 < min <= max, got {list(self.scale_range)}")
+
+
+@dataclass(frozen=True)
+class TargetConfig:
+    stdev: float = 0.025          # trt_pose: gaussian sigma = stdev x target height
+    mask_unlabelled: bool = True  # mask annotations without keypoints (trt_pose)
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    cmap_threshold: float = 0.1   # trt_pose default
+    refine_window: int = 5        # trt_pose default
+    pck_px: float = 5.0           # PCK threshold at the reference scale
+    reference_size: tuple[int, int] = (912, 256)  # errors are reported at this network scale (paper)
+    oks_sigma: float = 0.05       # COCO OKS per-keypoint sigma (pycocotools AP); COCO humans use 0.025-0.107
+    distance_bins_m: tuple[float, ...] = (0.0, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    targets: TargetConfig = field(default_factory=TargetConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    epochs: int = 75                              # paper
+    batch_size: int = 16
+    lr: float = 1e-3                              # trt_pose
+    lr_steps: tuple[int, ...] = (50, 65)          # epochs where lr /= 10 (trt_pose schedule shape)
+    lr_gamma: float = 0.1
+    weight_decay: float = 0.0
+    workers: int = 2
+    seed: int = 0
+    amp: bool = True                              # CUDA only
+    channels_last: bool = False                   # NHWC memory format (faster on some GPUs/CPUs)
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    threads: int | None = None                    # torch CPU threads (None: torch default)
+    checkpoint_every: int = 5                     # epochs; last.pt is written every epoch
+    normalize: Literal["imagenet", "dataset"] = "imagenet"
+    cache_max_mb: int = 2048                      # keep resized images in memory below this size
+    max_train_images: int | None = None
+    max_val_images: int | None = None
+    ddp_backend: Literal["auto", "nccl", "gloo"] = "auto"
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.lr <= 0:
+            raise ValueError(f"lr must be positive, got {self.lr}")
+        if self.workers < 0:
+            raise ValueError(f"workers must be >= 0, got {self.workers}")
+
+
+def load_train_config(path: str | pathlib.Path | None = None, overrides: dict | None = None) -> TrainConfig:
+    """The config file (or defaults) with dotted-key ``overrides``; unknown keys are an error naming the file."""
+    if path is None:
+        from softdrone_core.config import apply_overrides
+
+        return from_dict(apply_overrides({}, overrides or {}), TrainConfig, source="<defaults>")
+    return load_config(path, TrainConfig, overrides)
