@@ -1,0 +1,121 @@
+"""Readers: flight folders, PX4 ULogs (both layouts, NED -> ENU), ROS 1/2 bags, TUM; bad inputs named clearly."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from analyze.readers import LogReadError, load_log, quat_ned_frd_to_enu_flu, split_spec, yaw_ned_to_enu
+from softdrone_core import frames
+from softdrone_core.paths import sample_data_dir
+
+from analyze_bags import write_pose_bag
+from analyze_synth import write_flight
+from ulog_writer import synthetic_px4_flight
+
+
+@pytest.mark.parametrize("layout", ["1.14", "1.12"])
+def test_ulog_positions_and_setpoints_are_converted_from_ned_to_enu(tmp_path, layout):
+    truth = synthetic_px4_flight(tmp_path / "log.ulg", layout=layout)
+    log = load_log(tmp_path / "log.ulg")
+    assert log.kind == "ulog"
+    p_enu = np.column_stack([truth["p_ned"][:, 1], truth["p_ned"][:, 0], -truth["p_ned"][:, 2]])
+    for name in ("estimate", "odometry"):
+        tr = log.trajectory(name)
+        np.testing.assert_allclose(tr.t_s, truth["t_s"], atol=1e-6)
+        np.testing.assert_allclose(tr.positions_xyz, p_enu, atol=1e-5)
+        assert tr.positions_xyz[0, 2] == pytest.approx(2.0, abs=1e-5)  # 2 m up, not down
+        np.testing.assert_allclose(tr.velocities_xyz[:, :2], truth["v_ned"][:, [1, 0]], atol=1e-5)
+    np.testing.assert_allclose(log.trajectory("visual_odometry").positions_xyz, p_enu + [0.05, 0.05, -0.05], atol=1e-5)
+    # body x (forward) points along the velocity in ENU too
+    fwd = Rotation.from_quat(log.trajectory("odometry").orientations_quat_wxyz[:, [1, 2, 3, 0]]).apply([1, 0, 0])
+    v = log.trajectory("odometry").velocities_xyz
+    np.testing.assert_allclose(fwd, v / np.linalg.norm(v, axis=1, keepdims=True), atol=1e-5)
+    sp = log.require_setpoints()
+    sp_enu = np.column_stack([truth["sp_ned"][:, 1], truth["sp_ned"][:, 0], -truth["sp_ned"][:, 2]])
+    np.testing.assert_allclose(sp.positions_xyz, sp_enu, atol=1e-5)
+    np.testing.assert_allclose(np.cos(sp.yaw_rad), np.cos(np.pi / 2 - truth["yaw_ned"]), atol=1e-5)
+
+
+def test_ned_frd_attitude_conversion_matches_the_frames_module():
+    rng = np.random.default_rng(2)
+    q = Rotation.random(5, random_state=3).as_quat()[:, [3, 0, 1, 2]]
+    got = quat_ned_frd_to_enu_flu(q)
+    for qi, gi in zip(q, got):
+        R = Rotation.from_quat(qi[[1, 2, 3, 0]]).as_matrix()
+        np.testing.assert_allclose(Rotation.from_quat(gi[[1, 2, 3, 0]]).as_matrix(),
+                                   frames.R_ned_frd_to_enu_flu(R), atol=1e-12)
+    yaw = rng.uniform(-3, 3, 4)
+    np.testing.assert_allclose(yaw_ned_to_enu(yaw), [frames.yaw_ned_to_enu(y) for y in yaw], atol=1e-12)
+
+
+def test_ulog_without_setpoints_says_which_topics_are_missing_and_which_exist(tmp_path):
+    synthetic_px4_flight(tmp_path / "nosp.ulg", with_setpoints=False)
+    log = load_log(tmp_path / "nosp.ulg")
+    with pytest.raises(LogReadError, match=r"no setpoints \(looked for trajectory_setpoint, "
+                                           r"vehicle_local_position_setpoint\); it has: .*vehicle_local_position"):
+        log.require_setpoints()
+
+
+def test_empty_truncated_and_unknown_files_are_refused_by_name(tmp_path):
+    (tmp_path / "empty.ulg").write_bytes(b"")
+    with pytest.raises(LogReadError, match="empty.ulg: file is empty"):
+        load_log(tmp_path / "empty.ulg")
+    synthetic_px4_flight(tmp_path / "full.ulg")
+    (tmp_path / "cut.ulg").write_bytes((tmp_path / "full.ulg").read_bytes()[:40])
+    with pytest.raises(LogReadError, match="cut.ulg"):
+        load_log(tmp_path / "cut.ulg")
+    (tmp_path / "x.xyz").write_text("1 2 3\n")
+    with pytest.raises(LogReadError, match="unknown log type; expected a flight folder"):
+        load_log(tmp_path / "x.xyz")
+    (tmp_path / "bad.txt").write_text("0 1 2 3\n1 2 3\n")
+    with pytest.raises(LogReadError, match="not a TUM trajectory file"):
+        load_log(tmp_path / "bad.txt")
+    with pytest.raises(LogReadError, match="log not found"):
+        load_log(tmp_path / "missing.bag")
+
+
+def test_a_truncated_ulog_keeps_the_messages_before_the_cut(tmp_path):
+    synthetic_px4_flight(tmp_path / "full.ulg", n=400)
+    data = (tmp_path / "full.ulg").read_bytes()
+    (tmp_path / "half.ulg").write_bytes(data[: len(data) // 2 + 7])  # cut inside a message
+    tr = load_log(tmp_path / "half.ulg").trajectory("estimate")
+    assert 50 < len(tr) < 400 and np.all(np.isfinite(tr.positions_xyz))
+
+
+@pytest.mark.parametrize("ros1", [True, False], ids=["ros1", "ros2-mcap"])
+def test_bags_give_pose_and_odometry_topics_and_a_chosen_setpoint_topic(tmp_path, ros1):
+    t = np.arange(0, 3, 0.05) + 100.0
+    P = np.column_stack([np.cos(t), np.sin(t), 0.1 * t])
+    Q = np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1))
+    path = tmp_path / ("flight.bag" if ros1 else "flight_ros2")
+    write_pose_bag(path, {"/vicon/drone": ("geometry_msgs/msg/PoseStamped", t, P, Q),
+                          "/t265/odom": ("nav_msgs/msg/Odometry", t + 0.002, P + 0.01, Q),
+                          "/cmd/target": ("geometry_msgs/msg/PoseStamped", t, P - 0.02, Q)}, ros1=ros1)
+    log = load_log(path, setpoint_topic="/cmd/target")
+    assert log.kind == "rosbag"
+    np.testing.assert_allclose(log.trajectory("ground_truth").positions_xyz, P, atol=1e-12)
+    np.testing.assert_allclose(log.trajectory("estimate").t_s, t + 0.002, atol=1e-9)
+    np.testing.assert_allclose(log.trajectory("/t265/odom").positions_xyz, P + 0.01, atol=1e-12)
+    np.testing.assert_allclose(log.require_setpoints().positions_xyz, P - 0.02, atol=1e-12)
+    with pytest.raises(LogReadError, match="no pose topic '/nope'; pose topics: .*/vicon/drone"):
+        load_log(path, setpoint_topic="/nope")
+
+
+def test_flight_folders_give_estimate_truth_setpoints_and_grasp_time(tmp_path):
+    write_flight(tmp_path / "f", t_grasp_s=6.0)
+    log = load_log(tmp_path / "f")
+    assert log.kind == "flight" and log.grasp_time_s == pytest.approx(6.0)
+    assert {"estimate", "ground_truth", "target_estimate", "target_ground_truth"} <= set(log.trajectories)
+    assert len(log.require_setpoints()) == len(log.trajectory("estimate"))
+    assert [e.name for e in log.events][-1] == "grasp_close"
+    with pytest.raises(LogReadError, match="no trajectory 'vio'; it has: estimate, ground_truth"):
+        log.trajectory("vio")
+
+
+def test_tum_files_and_name_specs():
+    ref = sample_data_dir() / "logs" / "tum" / "freiburg1_xyz-groundtruth.txt"
+    log = load_log(ref)
+    tr = log.trajectory()
+    assert log.kind == "tum" and len(tr) > 2000 and np.all(np.diff(tr.t_s) > 0)
+    np.testing.assert_allclose(np.linalg.norm(tr.orientations_quat_wxyz, axis=1), 1.0, atol=1e-9)
+    assert split_spec("x/log.ulg#visual_odometry") == (split_spec("x/log.ulg")[0], "visual_odometry")
