@@ -105,11 +105,15 @@ def _ns(t_s: float) -> int:
 
 
 def _rotate(q_wxyz: np.ndarray, v: np.ndarray, inverse: bool = False) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    w, x, y, z = np.asarray(q_wxyz, dtype=float)
-    r = Rotation.from_quat([x, y, z, w])
-    return (r.inv() if inverse else r).apply(np.asarray(v, dtype=float))
+    """Rotate ``v`` by the unit quaternion ``q_wxyz`` (or its inverse)."""
+    w, x, y, z = (float(a) for a in np.asarray(q_wxyz, dtype=float).reshape(4))
+    n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
+    w, x, y, z = w / n, x / n, y / n, z / n
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    v = np.array(v, dtype=float).reshape(3)
+    return R.T @ v if inverse else R @ v
 
 
 def _yaw_quat_wxyz(yaw_rad: float) -> np.ndarray:

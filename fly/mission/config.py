@@ -57,6 +57,7 @@ class ApproachConfig:
     settle_timeout_s: float = 8.0
     pre_grasp_lead_s: float = 1.0  # switch observation -> pre-grasp this long before t_g (ours)
     grasp_trigger_distance_m: float = 0.0  # close when the estimate is this far before the grasp point (original code triggers on distance)
+    grasp_trigger_lead_s: float = 0.06  # ... plus speed x this: the gripper's closing latency (sim 50 ms) + half a control period (ours)
     grasp_trigger_timeout_s: float = 0.3  # ... or this long after the planned grasp time, whichever first (ours)
     impulse_enabled: bool = True  # post-grasp vertical feed-forward (original code option)
     impulse_accel_m_s2: float = 2.0  # ours: ~ payload weight share of a 1.3 kg vehicle

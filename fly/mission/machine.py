@@ -117,7 +117,6 @@ class GraspMission:
         self.phase = Phase.TAKEOFF
         self._sp: Setpoint | None = None
         self._est: TargetEstimate | None = None
-        self._t_last_meas: float | None = None
         self._history: deque[TargetEstimate] = deque()
         self._flip = False
         self._info: dict = {}
@@ -177,15 +176,18 @@ class GraspMission:
     def _sense(self, st: VehicleState) -> None:
         """Feed new camera frames to the tracker; refresh the target estimate."""
         t = self.vehicle.now()
+        # a static target is frozen at planning: no more perception from then on (nor after the grasp)
+        perceive = self.phase not in (Phase.EXECUTE, Phase.HOVER, Phase.LAND) or (
+            self.track_target and self.phase is Phase.EXECUTE and self._info.get("t_close_s") is None)
+        if not perceive:
+            return
         if self.camera is not None:
             frame = self.camera.read(t)
             if frame is not None:
-                est = self.tracker.update(frame, st.T_world_body)
-                if est is not None and est.valid:
-                    self._t_last_meas = frame.stamp_s
-                    rec = getattr(self.tracker, "last_record", None)
-                    if rec is not None and getattr(rec, "T_world_object", None) is not None:
-                        self.rec.measurement(frame.stamp_s, rec.T_world_object, rec.covariance)
+                self.tracker.update(frame, st.T_world_body)
+                rec = getattr(self.tracker, "last_record", None)  # perception's MeasurementRecord
+                if rec is not None and rec.stamp_s == frame.stamp_s and getattr(rec, "T_world_object", None) is not None:
+                    self.rec.measurement(frame.stamp_s, rec.T_world_object, rec.covariance)
         est = self.tracker.predict(t)
         if est is not None and est.valid and np.all(np.isfinite(est.T_world_object.t)):
             self._est = est
@@ -194,9 +196,9 @@ class GraspMission:
                 self._history.popleft()
         self.rec.target(t, self._est)
 
-    def _age(self, est: TargetEstimate, t: float) -> float:
-        if self.camera is not None and self._t_last_meas is not None:
-            return t - self._t_last_meas
+    @staticmethod
+    def _age(est: TargetEstimate, t: float) -> float:
+        """Time since the measurement behind ``est`` (its age plus how long ago it was made)."""
         return est.age_s + max(0.0, t - est.stamp_s)
 
     def _target_fresh(self, what: str) -> TargetEstimate:
@@ -443,7 +445,8 @@ class GraspMission:
                 gp = traj.grasp_point_world(target)
                 axis = geo.grasp_axis_world(target.T_world_object, self.obj)
                 along = float((st.p_world - gp) @ axis)
-                by = "distance" if along >= -ac.grasp_trigger_distance_m else (
+                closing = max(0.0, float((st.v_world - target.v_world) @ axis))
+                by = "distance" if along >= -(ac.grasp_trigger_distance_m + closing * ac.grasp_trigger_lead_s) else (
                     "time" if t >= traj.t_grasp_s + ac.grasp_trigger_timeout_s else None)
                 if by is not None:
                     self.rec.event(t, "grasp_trigger", by=by, along_axis_m=along, p_est_world=st.p_world,

@@ -1,0 +1,260 @@
+"""Simulated grasp flights and campaigns of them (the paper's success-vs-speed experiments).
+
+* :func:`run_sim` flies one seeded mission in the simulator and writes its flight
+  log (``<out>/bag`` + ``flight.yaml``); returns a :class:`MissionOutcome`.
+* :func:`run_campaign` flies objects x speeds x trials in parallel processes
+  (``jobs``), one flight folder per trial under ``<out>/flights/``, skips flights
+  already there (resumable: a flight folder appears only when complete), and
+  writes the success table in the paper's layout (``table.md``, ``summary.csv``,
+  ``campaign.yaml``).
+
+Success = the mission ran to its landing without an abort *and* the grasp model
+(:mod:`fly.grasp_model`) says the object was inside the gripper's bounds at
+closure and the drone stayed airborne afterwards.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import pathlib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from typing import Literal
+
+import yaml
+
+from softdrone_core.errors import FlightInputError
+from softdrone_core.flightlog import is_flight_dir, read_metadata
+from softdrone_core.io import atomic_write_text, check_output
+from softdrone_core.progress import track
+
+Mode = Literal["vision", "mocap"]
+TargetMotion = Literal["static", "linear", "turntable"]
+KeypointKind = Literal["oracle", "model"]
+MODES = ("vision", "mocap")
+TARGETS = ("static", "linear", "turntable")
+KEYPOINTS = ("oracle", "model")
+CAMPAIGN_FILE = "campaign.yaml"
+CAMPAIGN_SCHEMA = "softdrone.campaign/1"
+
+
+@dataclass(frozen=True)
+class MissionOutcome:
+    """One simulated flight: ``success``, the one-line ``reason`` ("" on success), the flight folder."""
+
+    success: bool
+    reason: str
+    log_dir: pathlib.Path
+
+
+def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise FlightInputError(f"{name}: unknown '{value}'; choose one of {', '.join(choices)}")
+
+
+def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "vision", target: TargetMotion = "static",
+            keypoints: KeypointKind = "oracle", model: str | pathlib.Path | None = None, seed: int = 0,
+            out: str | pathlib.Path = "flight", overwrite: bool = False, render: bool | None = None,
+            config: str | pathlib.Path | None = None, faults: dict | None = None) -> MissionOutcome:
+    """Fly one simulated grasp mission and write its flight log to ``out``.
+
+    ``mode``: ``mocap`` (motion-capture vehicle and target estimates) or ``vision``
+    (VIO drift, the D455 in the loop, perception estimates the target).
+    ``keypoints``: ``oracle`` (projected CAD keypoints with detector noise; no
+    rendering needed) or ``model`` (the trained detector on rendered images;
+    needs ``model``). ``render``: draw camera images (default: only for the
+    model). ``config``: a YAML with ``mission:``/``sim:`` sections overriding
+    the defaults. ``faults``: fault injection for tests (see
+    :class:`fly.sim_vehicle.SimFaults`).
+    """
+    from .mission.sim_flight import SimFlightSpec, fly_simulated
+
+    _check_choice("mode", mode, MODES)
+    _check_choice("target", target, TARGETS)
+    _check_choice("keypoints", keypoints, KEYPOINTS)
+    if not (isinstance(speed, (int, float)) and 0.0 < float(speed) <= 4.0):
+        raise FlightInputError(f"speed: expected a grasp speed in (0, 4] m/s, got {speed}")
+    if keypoints == "model" and model is None:
+        raise FlightInputError("keypoints 'model' needs --model (a model.json or run dir from `softdrone train export`)")
+    if keypoints == "model" and mode != "vision":
+        raise FlightInputError("keypoints 'model' is only used in vision mode")
+    out = pathlib.Path(out)
+    check_output(out, overwrite)
+    spec = SimFlightSpec(object_name=object_name, speed_m_s=float(speed), mode=mode, target=target,
+                         keypoints=keypoints, model=pathlib.Path(model) if model else None, seed=int(seed),
+                         render=(keypoints == "model") if render is None else bool(render),
+                         config=pathlib.Path(config) if config else None, faults=dict(faults or {}))
+    return fly_simulated(spec, out, overwrite)
+
+
+# ---------------------------------------------------------------------------
+# campaigns
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CampaignSpec:
+    objects: tuple[str, ...]
+    speeds_m_s: tuple[float, ...]
+    trials: int
+    mode: str = "vision"
+    target: str = "static"
+    keypoints: str = "oracle"
+    model: str | None = None
+    seed: int = 0
+
+    def flights(self) -> list[tuple[str, float, int, str]]:
+        """(object, speed, seed, folder name) of every flight, in table order."""
+        return [(o, s, self.seed + k, flight_name(o, s, k)) for o in self.objects for s in self.speeds_m_s
+                for k in range(self.trials)]
+
+    def as_dict(self) -> dict:
+        return {"schema": CAMPAIGN_SCHEMA, "objects": list(self.objects), "speeds_m_s": list(self.speeds_m_s),
+                "trials": self.trials, "mode": self.mode, "target": self.target, "keypoints": self.keypoints,
+                "model": self.model, "seed": self.seed}
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    out: pathlib.Path
+    table_md: str
+    successes: dict[tuple[str, float], tuple[int, int]]  # (object, speed) -> (successes, flown)
+    reasons: dict[str, int] = field(default_factory=dict)  # failure reason (first clause) -> count
+    flown_now: int = 0
+    skipped: int = 0
+
+
+def flight_name(object_name: str, speed: float, trial: int) -> str:
+    return f"{object_name}_{speed:.2f}mps_trial{trial:02d}"
+
+
+def _fly_one(args: tuple) -> tuple[str, bool, str]:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ["SOFTDRONE_PROGRESS"] = "0"
+    spec_d, obj, speed, seed, path = args
+    try:
+        res = run_sim(object_name=obj, speed=speed, mode=spec_d["mode"], target=spec_d["target"],
+                      keypoints=spec_d["keypoints"], model=spec_d["model"], seed=seed, out=path, overwrite=True)
+        return path, res.success, res.reason
+    except Exception as exc:  # one broken flight must not stop the campaign; it is reported, not logged
+        return path, False, f"error: {type(exc).__name__}: {exc}"
+
+
+def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target: str = "static",
+                 keypoints: str = "oracle", model: str | pathlib.Path | None = None, jobs: int = 1,
+                 out: str | pathlib.Path = "campaign", seed: int = 0, overwrite: bool = False) -> CampaignResult:
+    """Fly ``trials`` seeded missions for every object and speed (``jobs`` processes).
+
+    Resumable: an existing ``out`` made with the same parameters is continued
+    (flights already there are kept); different parameters need ``overwrite``.
+    """
+    from softdrone_core.objects import load_object
+
+    _check_choice("mode", mode, MODES)
+    _check_choice("target", target, TARGETS)
+    _check_choice("keypoints", keypoints, KEYPOINTS)
+    objects = tuple(objects)
+    speeds = tuple(float(s) for s in speeds)
+    if not objects or not speeds:
+        raise FlightInputError("campaign: give at least one object and one speed")
+    if trials < 1 or jobs < 1:
+        raise FlightInputError(f"campaign: trials and jobs must be >= 1 (got trials={trials}, jobs={jobs})")
+    for o in objects:
+        load_object(o)  # fail early on unknown objects
+    for s in speeds:
+        if not 0.0 < s <= 4.0:
+            raise FlightInputError(f"campaign: speed {s} m/s outside (0, 4]")
+    if keypoints == "model" and model is None:
+        raise FlightInputError("keypoints 'model' needs --model")
+    spec = CampaignSpec(objects, speeds, int(trials), mode, target, keypoints, str(model) if model else None, int(seed))
+    out = pathlib.Path(out)
+    meta_path = out / CAMPAIGN_FILE
+    if out.exists():
+        if meta_path.is_file():
+            old = yaml.safe_load(meta_path.read_text(encoding="utf-8")) or {}
+            if old != spec.as_dict() and not overwrite:
+                raise FlightInputError(f"{out}: a campaign with other parameters is there; pass --overwrite to "
+                                       f"replace it or another --out (there: {old})")
+        elif any(out.iterdir()) and not overwrite:
+            raise FlightInputError(f"{out}: exists and is not a campaign folder (pass --overwrite to use it)")
+        if overwrite and (not meta_path.is_file() or
+                          (yaml.safe_load(meta_path.read_text(encoding="utf-8")) or {}) != spec.as_dict()):
+            import shutil
+
+            shutil.rmtree(out / "flights", ignore_errors=True)
+    (out / "flights").mkdir(parents=True, exist_ok=True)
+    atomic_write_text(meta_path, yaml.safe_dump(spec.as_dict(), sort_keys=False))
+
+    todo, skipped = [], 0
+    for obj, speed, s, name in spec.flights():
+        path = out / "flights" / name
+        if is_flight_dir(path):
+            skipped += 1
+        else:
+            todo.append((spec.as_dict(), obj, speed, s, str(path)))
+    errors: dict[str, str] = {}
+    if jobs == 1 or len(todo) <= 1:
+        for args in track(todo, "flights", total=len(todo)):
+            path, _, reason = _fly_one(args)
+            if reason.startswith("error:"):
+                errors[path] = reason
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+            futures = [pool.submit(_fly_one, a) for a in todo]
+            for fut in track(as_completed(futures), "flights", total=len(futures)):
+                path, _, reason = fut.result()
+                if reason.startswith("error:"):
+                    errors[path] = reason
+    result = summarise(out, spec, errors)
+    return CampaignResult(result.out, result.table_md, result.successes, result.reasons, len(todo), skipped)
+
+
+def summarise(out: pathlib.Path, spec: CampaignSpec, errors: dict[str, str] | None = None) -> CampaignResult:
+    """Read the campaign's flight folders; write ``table.md`` and ``summary.csv``."""
+    errors = errors or {}
+    succ: dict[tuple[str, float], tuple[int, int]] = {}
+    reasons: dict[str, int] = {}
+    rows = []
+    for obj, speed, seed, name in spec.flights():
+        path = out / "flights" / name
+        if is_flight_dir(path):
+            meta = read_metadata(path)
+            ok = meta.get("outcome") == "success"
+            reason = str(meta.get("reason") or "")
+        elif str(path) in errors:
+            ok, reason = False, errors[str(path)]
+        else:
+            continue
+        k, n = succ.get((obj, speed), (0, 0))
+        succ[(obj, speed)] = (k + int(ok), n + 1)
+        if not ok:
+            key = reason.split(":")[0].split("(")[0].strip() or "unknown"
+            reasons[key] = reasons.get(key, 0) + 1
+        rows.append({"object": obj, "speed_m_s": speed, "seed": seed, "success": int(ok), "reason": reason,
+                     "flight": name})
+    table = format_table(spec, succ)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=["object", "speed_m_s", "seed", "success", "reason", "flight"])
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(out / "summary.csv", buf.getvalue())
+    notes = "".join(f"- {r}: {n}\n" for r, n in sorted(reasons.items(), key=lambda x: -x[1]))
+    atomic_write_text(out / "table.md", table + ("\nFailures by reason:\n\n" + notes if notes else ""))
+    return CampaignResult(out, table, succ, reasons)
+
+
+def format_table(spec: CampaignSpec, succ: dict[tuple[str, float], tuple[int, int]]) -> str:
+    """The paper's layout (its Table 1): one row per object, one column per grasp speed,
+    cells ``successes/trials``."""
+    head = "| object | " + " | ".join(f"{s:g} m/s" for s in spec.speeds_m_s) + " |"
+    sep = "|---|" + "---|" * len(spec.speeds_m_s)
+    lines = [f"Grasp success, {spec.mode} mode, {spec.target} target, {spec.keypoints} keypoints "
+             f"({spec.trials} seeded trials per cell)", "", head, sep]
+    for o in spec.objects:
+        cells = []
+        for s in spec.speeds_m_s:
+            k, n = succ.get((o, s), (0, 0))
+            cells.append(f"{k}/{n}" if n else "-")
+        lines.append(f"| {o} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
