@@ -106,6 +106,14 @@ class SoftBody:
         return _Pattern(indptr, (uniq % nf).astype(np.int32), len(uniq), keep, inv[:ne],
                         inv[ne:].reshape(len(cd), len(cd)))
 
+    @property
+    def energy_scale_j(self) -> float:
+        """Size of the energy's terms (J): round-off in E is ~ machine eps times this."""
+        scale = float(self._vol.sum()) * (self.material.mu + abs(self.material.lam))
+        if self.cable is not None:
+            scale += self.cable.stiffness_n_m * self.cable.rest_length_m ** 2
+        return scale
+
     # -- energy and derivatives -----------------------------------------------------------
     def full(self, q: np.ndarray) -> np.ndarray:
         """Full coordinates (2N,) from free coordinates ``q`` (clamped dofs at rest)."""

@@ -36,6 +36,7 @@ class StaticSolution:
     grad_norms: tuple[float, ...]  # |g| over the free dofs (N) before each iteration, last = final
     max_regularisation: float     # largest mu added to H (0 = never needed)
     line_search_cuts: int         # total halvings of the step
+    decrements: tuple[float, ...] = ()  # Newton decrements sqrt(g . H^-1 g) (sqrt J), one per step
 
 
 def factor_spd(H: sp.csr_matrix):
@@ -75,6 +76,9 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
         raise StaticsError("the start shape has inverted elements")
     norms: list[float] = []
     max_mu, mu_prev, cuts, converged, it = 0.0, 0.0, 0, False, 0
+    decs: list[float] = []
+    # energies below this are round-off: E sums element terms of size ~ mu * volume
+    e_noise = 64 * np.finfo(float).eps * body.energy_scale_j
     for it in range(max_iter + 1):
         g = body.gradient(x, u_m)[free]
         gn = float(np.linalg.norm(g))
@@ -98,6 +102,7 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
             mu_prev, max_mu = mu, max(max_mu, mu)
             d = -lu.solve(g)
             slope = float(g @ d)
+        decs.append(float(np.sqrt(-slope)))
         t = 1.0
         while True:
             xt = x.copy()
@@ -107,17 +112,16 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
                 if Et <= E + 1e-4 * t * slope:
                     break
                 # round-off regime: E no longer resolves the decrease, use the gradient instead
-                if abs(Et - E) <= 1e-10 * max(abs(E), 1e-30) + 1e-18 and \
-                        np.linalg.norm(body.gradient(xt, u_m)[free]) < gn:
+                if Et - E <= e_noise and np.linalg.norm(body.gradient(xt, u_m)[free]) < gn:
                     break
             t *= 0.5
             cuts += 1
             if t < 1e-12:
                 if raise_on_fail:
                     raise StaticsError(f"line search failed at Newton iteration {it} (|g| = {gn:.3g} N)")
-                return StaticSolution(x, u_m, False, it, tuple(norms), max_mu, cuts)
+                return StaticSolution(x, u_m, False, it, tuple(norms), max_mu, cuts, tuple(decs))
         x, E = xt, Et
-    sol = StaticSolution(x, u_m, converged, it, tuple(norms), max_mu, cuts)
+    sol = StaticSolution(x, u_m, converged, it, tuple(norms), max_mu, cuts, tuple(decs))
     if not converged and raise_on_fail:
         raise StaticsError(f"Newton did not converge in {max_iter} iterations (|g| = {norms[-1]:.3g} N, "
                            f"tolerance {gtol_n:g} N)")
