@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from softdrone_core.errors import AnalyzeInputError
-from softdrone_core.io import atomic_output_dir, atomic_write_text, write_json, write_yaml
+from softdrone_core.io import atomic_output_dir, atomic_write_text, check_output, write_json, write_yaml
 from softdrone_core.progress import track
 
 from . import plots
@@ -288,7 +288,7 @@ def write_plots(analyses: list[FlightAnalysis], summary: dict, out: pathlib.Path
 def run_report(inputs: list[pathlib.Path], out: pathlib.Path, overwrite: bool = False,
                window_s: float | None = WINDOW_S) -> ReportResult:
     """Analyse flight folders / campaign folders ``inputs`` and write the report folder ``out``."""
-    out = pathlib.Path(out)
+    out = check_output(out, overwrite)  # fail before the (long) analysis, not after
     flights = find_flights([pathlib.Path(p) for p in inputs])
     analyses = [analyze_flight(f, window_s=window_s) for f in track(flights, "analysing flights")]
     summary = summarize([pathlib.Path(p) for p in inputs], analyses, window_s)

@@ -1,0 +1,129 @@
+"""Report over a simulated campaign: tables equal a direct computation, files and plots exist; the CLI."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from analyze.bounds import error_bounds
+from analyze.report import SCHEMA, run_report
+from softdrone_core.errors import OutputExistsError
+from softdrone_core.objects import load_object
+from softdrone_core.paths import sample_data_dir
+
+from analyze_synth import expected_vertical_drift, write_flight
+from ulog_writer import synthetic_px4_flight
+
+# (name, object, speed, outcome, longitudinal tracking error, grasp event)
+FLIGHTS = [("f0", "medkit", 1.0, "success", 0.00, True), ("f1", "medkit", 1.0, "failure", 0.02, True),
+           ("f2", "box", 2.0, "success", 0.01, True), ("f3", "box", 2.0, "success", 0.03, True),
+           ("f4", "box", 2.0, "failure", 0.0, False)]
+T_G, CURV = 10.0, 0.002
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    root = tmp_path_factory.mktemp("campaign")
+    for i, (name, obj, speed, outcome, e_long, event) in enumerate(FLIGHTS):
+        write_flight(root / name, obj=obj, speed_m_s=speed, outcome=outcome, grasp_event=event, seed=i,
+                     t_grasp_s=T_G, curvature=CURV, tracking_grasp_m=(e_long, -0.01, 0.005))
+    return root
+
+
+@pytest.fixture(scope="module")
+def report(campaign, tmp_path_factory):
+    return run_report([campaign], tmp_path_factory.mktemp("r") / "report")
+
+
+def _row(rows, obj):
+    return next(r for r in rows if r["object"] == obj)
+
+
+def test_report_tables_equal_a_direct_computation(report):
+    s = report.summary
+    assert s["schema"] == SCHEMA and len(s["flights"]) == len(FLIGHTS)
+    box, medkit = _row(s["success_table"], "box"), _row(s["success_table"], "medkit")
+    assert (box["successes"], box["trials"], box["speed_m_s"]) == (2, 3, 2.0)
+    assert (medkit["successes"], medkit["trials"]) == (1, 2)
+    # tracking at grasp (estimate - setpoint), longitudinal: mean/std of the injected values of the grasped flights
+    for obj in ("medkit", "box"):
+        inj = [f[4] for f in FLIGHTS if f[1] == obj and f[5]]
+        row = _row(s["tables"]["tracking"], obj)
+        assert row["n"] == len(inj)
+        assert row["mean_m"]["longitudinal"] == pytest.approx(np.mean(inj), abs=1e-6)
+        assert row["std_m"]["longitudinal"] == pytest.approx(np.std(inj, ddof=1), abs=1e-6)
+        assert row["mean_m"]["lateral"] == pytest.approx(-0.01, abs=1e-6)
+        drift = _row(s["tables"]["drift"], obj)
+        assert drift["mean_m"]["vertical"] == pytest.approx(expected_vertical_drift(T_G, CURV), abs=0.005)
+        b = _row(s["tables"]["bounds"], obj)
+        assert b["bounds_m"] == pytest.approx(error_bounds(load_object(obj).dimensions_m).as_dict())
+        totals = [f["worst_case"]["total_m"]["longitudinal"] for f in s["flights"] if f["object"] == obj and f["worst_case"]]
+        assert b["worst_m"]["longitudinal"] == pytest.approx(max(totals))
+    pose = _row(s["tables"]["pose"], "box")
+    assert pose["mean_m"]["longitudinal"] == pytest.approx(0.02, abs=1e-6)  # analyze_synth's default pose error
+
+
+def test_report_writes_json_markdown_html_and_plots_without_nan(report):
+    for p in (report.json_path, report.md_path, report.html_path, *report.plots):
+        assert p.is_file() and p.stat().st_size > 0
+    assert {p.name for p in report.plots} == {"success.png", "tracking.png", "tracking_ground_truth.png",
+                                              "drift.png", "bounds.png"}
+    def no_nan(x):
+        raise AssertionError(f"non-finite constant {x} in summary.json")
+    s = json.loads(report.json_path.read_text(), parse_constant=no_nan)
+    aborted = next(f for f in s["flights"] if f["path"].endswith("f4"))
+    assert aborted["drift"] is None and any("no grasp" in n for n in aborted["notes"])
+    md = report.md_path.read_text()
+    assert "## Success" in md and "![tracking.png](tracking.png)" in md and "f4" in md
+    html = report.html_path.read_text()
+    assert html.count("data:image/png;base64,") == len(report.plots) and "<table>" in html
+    assert not any(isinstance(v, float) and math.isnan(v) for v in s["tables"]["drift"][0]["mean_m"].values())
+
+
+def test_report_refuses_an_existing_output_without_overwrite(campaign, report):
+    with pytest.raises(OutputExistsError, match="--overwrite"):
+        run_report([campaign], report.json_path.parent)
+
+
+def test_cli_report_and_bad_input_exit_codes(cli, campaign, tmp_path):
+    code, out, _ = cli("analyze", "report", campaign / "f0", campaign / "f2", "--out", tmp_path / "rep")
+    assert code == 0 and "analysed 2 flights" in out
+    assert (tmp_path / "rep" / "report.html").is_file()
+    code, _, err = cli("analyze", "report", tmp_path / "nothing", "--out", tmp_path / "rep2")
+    assert code == 2 and "input not found" in err
+    (tmp_path / "x.dat").write_text("?")
+    code, _, err = cli("analyze", "drift", "--ref", tmp_path / "x.dat", "--est", tmp_path / "x.dat")
+    assert code == 2 and "unknown log type" in err
+
+
+def test_cli_drift_on_the_tum_sample_writes_json_and_tum(cli, tmp_path):
+    tum = sample_data_dir() / "logs" / "tum"
+    code, out, _ = cli("analyze", "drift", "--ref", tum / "freiburg1_xyz-groundtruth.txt",
+                       "--est", tum / "freiburg1_xyz-rgbdslam.txt", "--window", "all",
+                       "--json", tmp_path / "d.json", "--export-tum", tmp_path / "tum")
+    assert code == 0 and "rmse 0.013" in out
+    d = json.loads((tmp_path / "d.json").read_text())
+    assert d["n_poses"] > 700 and d["ape_m"]["rmse"] == pytest.approx(0.01347, abs=1e-5)
+    assert (tmp_path / "tum" / "est.txt").is_file()
+    code, _, err = cli("analyze", "drift", "--ref", tum / "freiburg1_xyz-groundtruth.txt",
+                       "--est", tum / "freiburg1_xyz-rgbdslam.txt", "--window", "soon")
+    assert code == 2 and "--window" in err
+
+
+def test_cli_tracking_on_ulogs_and_a_clear_message_without_setpoints(cli, tmp_path):
+    synthetic_px4_flight(tmp_path / "new.ulg", layout="1.14")
+    synthetic_px4_flight(tmp_path / "old.ulg", layout="1.12")
+    code, out, _ = cli("analyze", "tracking", tmp_path / "new.ulg", tmp_path / "old.ulg", "--out", tmp_path / "trk")
+    assert code == 0 and "mean over 2" in out and "peak setpoint speed" in out
+    assert (tmp_path / "trk" / "tracking.png").is_file()
+    synthetic_px4_flight(tmp_path / "nosp.ulg", with_setpoints=False)
+    code, _, err = cli("analyze", "tracking", tmp_path / "nosp.ulg")
+    assert code == 2 and "looked for trajectory_setpoint" in err and "vehicle_local_position" in err
+
+
+def test_cli_pose_and_bounds(cli, campaign):
+    code, out, _ = cli("analyze", "pose", campaign / "f2")
+    assert code == 0 and "longitudinal +2.00" in out
+    code, out, _ = cli("analyze", "bounds", "--object", "medkit", "--flight", campaign / "f3")
+    assert code == 0 and "medkit: bounds longitudinal +5.20" in out and "worst case" in out
