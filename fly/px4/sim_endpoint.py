@@ -1,0 +1,306 @@
+"""`fly sim-vehicle`: the flight-core simulator behind a MAVLink endpoint that behaves like PX4.
+
+Everything the PX4 backend (:mod:`fly.px4.vehicle`) relies on behaves as PX4 documents it:
+
+* HEARTBEAT at 1 Hz with ``MAV_AUTOPILOT_PX4``, ``MAV_TYPE_QUADROTOR``, the armed flag and
+  PX4's custom mode encoding; COMMAND_ACK for every COMMAND_LONG;
+* arming is TEMPORARILY_REJECTED for ``boot_arm_delay_s`` after start (PX4 still
+  initialising), DENIED in the air or without a valid position; auto-disarm after landing
+  (COM_DISARM_LAND, 2 s) and when armed on the ground without taking off (COM_DISARM_PRFLT, 10 s);
+* OFFBOARD is accepted only while setpoints stream and after they have streamed for 1 s;
+  when the stream stops for ``offboard_loss_timeout_s`` (COM_OF_LOSS_T, 1 s) the vehicle leaves
+  OFFBOARD and runs the offboard-loss action (COM_OBL_RC_ACT: hold position, or land);
+* MAV_CMD_NAV_LAND -> AUTO.LAND (descent, landing detection, disarm);
+* telemetry at the rates requested with SET_MESSAGE_INTERVAL: LOCAL_POSITION_NED,
+  ATTITUDE_QUATERNION, EXTENDED_SYS_STATE (landed state), SYS_STATUS (battery), all NED/FRD.
+
+Time is the wall clock: the simulator is paced to real time, as PX4 SITL is.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..interfaces import Setpoint
+from ..sim.world import SimWorld
+from . import protocol as P
+from .protocol import mavlink, mavutil
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SimVehicleConfig:
+    boot_arm_delay_s: float = 3.0          # PX4 refuses arming for a few seconds after boot
+    offboard_loss_timeout_s: float = 1.0   # PX4 COM_OF_LOSS_T
+    offboard_loss_action: str = "hold"     # PX4 COM_OBL_RC_ACT: "hold" (AUTO.LOITER) or "land"
+    stream_required_s: float = 1.0         # setpoints must stream this long before OFFBOARD
+    disarm_after_land_s: float = 2.0       # PX4 COM_DISARM_LAND
+    disarm_preflight_s: float = 10.0       # PX4 COM_DISARM_PRFLT
+    land_speed_m_s: float = 0.7            # PX4 MPC_LAND_SPEED default
+    battery_drain_per_s: float = 1.0 / 1200  # 20 min of hover from full
+    step_s: float = 0.004                  # simulated time per loop iteration (several physics steps)
+    default_rate_hz: float = 10.0          # telemetry rate until a SET_MESSAGE_INTERVAL arrives
+
+
+class Px4SimEndpoint:
+    """Runs :class:`SimWorld` and answers MAVLink as PX4 would, on ``url`` (e.g. ``udpout:127.0.0.1:14540``)."""
+
+    def __init__(self, url: str = "udpout:127.0.0.1:14540", world: SimWorld | None = None,
+                 config: SimVehicleConfig | None = None, system_id: int = 1):
+        self.cfg = config or SimVehicleConfig()
+        self.world = world or SimWorld()
+        self.conn = mavutil.mavlink_connection(url, source_system=system_id, source_component=1, dialect="common")
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.t0 = time.monotonic()
+        self.main_mode, self.sub_mode = P.MAIN_POSCTL, 0
+        self.failsafe_reason: str | None = None
+        self.battery = 1.0
+        self._last_sp_time = -math.inf
+        self._stream_start = math.inf
+        self._landed_since: float | None = None
+        self._armed_at = -math.inf
+        self._rates = {mid: self.cfg.default_rate_hz for mid in (
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_SYS_STATUS)}
+        self._rates[mavlink.MAVLINK_MSG_ID_HEARTBEAT] = 1.0
+        self._next_send: dict[int, float] = {}
+        self._hold_p: np.ndarray | None = None
+        self.events: list[tuple[float, str]] = []
+        self.link_down = False  # test hook: the radio link is dead both ways (nothing in, nothing out)
+
+    # ---- lifecycle ----------------------------------------------------------------------------
+    def start(self) -> "Px4SimEndpoint":
+        self._thread = threading.Thread(target=self.run, name="sim-vehicle", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=3)
+        self.conn.close()
+
+    def run(self, duration_s: float | None = None) -> None:
+        end = None if duration_s is None else time.monotonic() + duration_s
+        while not self._stop.is_set() and (end is None or time.monotonic() < end):
+            self._receive()
+            self._fly()
+            self._send_telemetry()
+            self.world.advance(self.cfg.step_s, paced=True)
+
+    # ---- state --------------------------------------------------------------------------------
+    @property
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+    @property
+    def armed(self) -> bool:
+        return self.world.armed
+
+    @property
+    def mode(self) -> str:
+        return P.mode_name(P.encode_custom_mode(self.main_mode, self.sub_mode))
+
+    def _event(self, text: str) -> None:
+        log.info("sim-vehicle: %s", text)
+        self.events.append((self.now, text))
+
+    def _landed(self) -> bool:
+        return not self.world.in_air
+
+    # ---- MAVLink in ---------------------------------------------------------------------------
+    def _receive(self) -> None:
+        while True:
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                return
+            if self.link_down:
+                continue
+            t = msg.get_type()
+            if t == "SET_POSITION_TARGET_LOCAL_NED":
+                self._on_setpoint(msg)
+            elif t == "COMMAND_LONG":
+                self._on_command(msg)
+
+    def _on_setpoint(self, msg) -> None:
+        if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
+            return  # we, like the backend, use LOCAL_NED only
+        now = time.monotonic()
+        if now - self._last_sp_time > 0.5:  # the stream (re)starts
+            self._stream_start = now
+        self._last_sp_time = now
+        vals = [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz, msg.yaw]
+        if not all(math.isfinite(v) for v in vals):
+            return  # PX4 ignores NaN fields; a full-state setpoint with NaN is dropped
+        sp = Setpoint(self.world.t_s, P.p_enu_from_ned(vals[0:3]), P.p_enu_from_ned(vals[3:6]),
+                      P.p_enu_from_ned(vals[6:9]), P.yaw_enu(vals[9]))
+        if self.main_mode == P.MAIN_OFFBOARD and self.armed:
+            self.world.set_setpoint(sp)
+
+    def _ack(self, msg, result: int) -> None:
+        self.conn.mav.command_ack_send(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+
+    def _on_command(self, msg) -> None:
+        c = msg.command
+        R = mavlink
+        if c == R.MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, interval_us = int(msg.param1), msg.param2
+            if interval_us > 0:
+                self._rates[mid] = 1e6 / interval_us
+            elif interval_us < 0:
+                self._rates.pop(mid, None)
+            self._ack(msg, R.MAV_RESULT_ACCEPTED)
+        elif c == R.MAV_CMD_COMPONENT_ARM_DISARM:
+            self._ack(msg, self._arm_disarm(msg.param1 > 0.5))
+        elif c == R.MAV_CMD_DO_SET_MODE:
+            self._ack(msg, self._set_mode(int(msg.param2), int(msg.param3)))
+        elif c == R.MAV_CMD_NAV_LAND:
+            if not self.armed:
+                self._ack(msg, R.MAV_RESULT_DENIED)
+            else:
+                self._enter_land("commanded")
+                self._ack(msg, R.MAV_RESULT_ACCEPTED)
+        else:
+            self._ack(msg, R.MAV_RESULT_UNSUPPORTED)
+
+    def _arm_disarm(self, arm: bool) -> int:
+        R = mavlink
+        if arm:
+            if self.armed:
+                return R.MAV_RESULT_ACCEPTED
+            if self.now < self.cfg.boot_arm_delay_s:
+                return R.MAV_RESULT_TEMPORARILY_REJECTED
+            if not self._landed() or self.battery < 0.1:
+                return R.MAV_RESULT_DENIED
+            self.world.arm()
+            self._armed_at = time.monotonic()
+            self._hold_p = np.array(self.world.estimate().p_world)
+            self.world.set_setpoint(Setpoint.hold(self.world.t_s, self._hold_p, self.world.yaw_true()))
+            self._event("armed")
+            return R.MAV_RESULT_ACCEPTED
+        if not self.armed:
+            return R.MAV_RESULT_ACCEPTED
+        if not self._landed():
+            return R.MAV_RESULT_DENIED  # PX4 refuses to disarm in the air without the force flag
+        self.world.disarm()
+        self._event("disarmed")
+        return R.MAV_RESULT_ACCEPTED
+
+    def _set_mode(self, main: int, sub: int) -> int:
+        R = mavlink
+        if main == P.MAIN_OFFBOARD:
+            now = time.monotonic()
+            streaming = now - self._last_sp_time < 0.5 and now - self._stream_start >= self.cfg.stream_required_s
+            if not streaming:
+                return R.MAV_RESULT_DENIED
+            self.main_mode, self.sub_mode, self.failsafe_reason = P.MAIN_OFFBOARD, 0, None
+            self._event("mode OFFBOARD")
+            return R.MAV_RESULT_ACCEPTED
+        if main in (P.MAIN_POSCTL, P.MAIN_ALTCTL) or (main == P.MAIN_AUTO and sub == P.SUB_AUTO_LOITER):
+            self.main_mode, self.sub_mode = main, sub if main == P.MAIN_AUTO else 0
+            self._hold_here()
+            self._event(f"mode {self.mode}")
+            return R.MAV_RESULT_ACCEPTED
+        if main == P.MAIN_AUTO and sub == P.SUB_AUTO_LAND:
+            self._enter_land("mode switch")
+            return R.MAV_RESULT_ACCEPTED
+        return R.MAV_RESULT_UNSUPPORTED
+
+    # ---- flight logic ---------------------------------------------------------------------------
+    def _hold_here(self) -> None:
+        est = self.world.estimate()
+        self._hold_p = np.array(est.p_world)
+        if self.armed:
+            self.world.set_setpoint(Setpoint.hold(self.world.t_s, self._hold_p, est.yaw_rad))
+
+    def _enter_land(self, why: str) -> None:
+        self.main_mode, self.sub_mode = P.MAIN_AUTO, P.SUB_AUTO_LAND
+        self._hold_p = np.array(self.world.estimate().p_world)
+        self._event(f"mode AUTO.LAND ({why})")
+
+    def _fly(self) -> None:
+        now = time.monotonic()
+        self.battery = max(0.0, self.battery - (self.cfg.battery_drain_per_s * self.cfg.step_s if self.armed else 0.0))
+        if self.main_mode == P.MAIN_OFFBOARD and now - self._last_sp_time > self.cfg.offboard_loss_timeout_s:
+            self.failsafe_reason = "offboard setpoints lost"
+            if self.cfg.offboard_loss_action == "land":
+                self._enter_land("offboard loss")
+            else:
+                self.main_mode, self.sub_mode = P.MAIN_AUTO, P.SUB_AUTO_LOITER
+                self._hold_here()
+                self._event("offboard loss: mode AUTO.LOITER")
+        if self.armed and self.main_mode == P.MAIN_AUTO and self.sub_mode == P.SUB_AUTO_LAND and self._hold_p is not None:
+            est = self.world.estimate()
+            # a carrot descending at the landing speed (PX4 MPC_LAND_SPEED), with its velocity as feed-forward
+            self._hold_p[2] = max(self._hold_p[2] - self.cfg.land_speed_m_s * self.cfg.step_s, est.p_world[2] - 0.3)
+            self.world.set_setpoint(Setpoint(self.world.t_s, self._hold_p.copy(), [0.0, 0.0, -self.cfg.land_speed_m_s],
+                                             yaw_rad=est.yaw_rad))
+        if self.armed and self._landed():
+            if self._landed_since is None:
+                self._landed_since = now
+            took_off = self._took_off
+            if took_off and now - self._landed_since > self.cfg.disarm_after_land_s:
+                self.world.disarm()
+                self._event("landed: auto-disarm")
+                self.main_mode, self.sub_mode = P.MAIN_POSCTL, 0
+            elif not took_off and now - self._armed_at > self.cfg.disarm_preflight_s:
+                self.world.disarm()
+                self._event("no take-off: auto-disarm")
+        else:
+            self._landed_since = None
+        if self.armed and self.world.in_air:
+            self._took_off = True
+        if not self.armed:
+            self._took_off = False
+
+    _took_off = False
+
+    # ---- MAVLink out --------------------------------------------------------------------------
+    def _due(self, mid: int, now: float) -> bool:
+        rate = self._rates.get(mid)
+        if not rate:
+            return False
+        nxt = self._next_send.get(mid, now)
+        if now + 1e-4 < nxt:
+            return False
+        self._next_send[mid] = max(nxt + 1.0 / rate, now)
+        return True
+
+    def _send_telemetry(self) -> None:
+        now = time.monotonic()
+        boot_ms = int((now - self.t0) * 1000) & 0xFFFFFFFF
+        R = mavlink
+        m = self.conn.mav
+        if self.link_down:
+            return
+        if self._due(R.MAVLINK_MSG_ID_HEARTBEAT, now):
+            base = R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (R.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+            m.heartbeat_send(R.MAV_TYPE_QUADROTOR, R.MAV_AUTOPILOT_PX4, base,
+                             P.encode_custom_mode(self.main_mode, self.sub_mode),
+                             R.MAV_STATE_ACTIVE if self.armed else R.MAV_STATE_STANDBY)
+        est = self.world.estimate()
+        if self._due(R.MAVLINK_MSG_ID_LOCAL_POSITION_NED, now):
+            p, v = P.p_ned_from_enu(est.p_world), P.p_ned_from_enu(est.v_world)
+            m.local_position_ned_send(boot_ms, *map(float, p), *map(float, v))
+        if self._due(R.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, now):
+            q = P.q_ned_frd_from_enu_flu(est.q_wxyz)
+            w = P.flu_to_frd(est.omega_body)
+            m.attitude_quaternion_send(boot_ms, *map(float, q), *map(float, w))
+        if self._due(R.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, now):
+            if not self.world.in_air:
+                ls = R.MAV_LANDED_STATE_ON_GROUND
+            elif self.main_mode == P.MAIN_AUTO and self.sub_mode == P.SUB_AUTO_LAND:
+                ls = R.MAV_LANDED_STATE_LANDING
+            else:
+                ls = R.MAV_LANDED_STATE_IN_AIR
+            m.extended_sys_state_send(R.MAV_VTOL_STATE_MC, ls)
+        if self._due(R.MAVLINK_MSG_ID_SYS_STATUS, now):
+            m.sys_status_send(0, 0, 0, 500, 15800, -1, int(round(self.battery * 100)), 0, 0, 0, 0, 0, 0)

@@ -1,0 +1,450 @@
+"""PX4 vehicle backend (pymavlink): the :class:`fly.interfaces.Vehicle` of a real or SITL PX4.
+
+What it does, in PX4's terms:
+
+* waits for a HEARTBEAT of an autopilot (other systems and components on the link, GCSs,
+  cameras, a second vehicle, are ignored from then on), requests the telemetry it needs with
+  SET_MESSAGE_INTERVAL (LOCAL_POSITION_NED, ATTITUDE_QUATERNION, EXTENDED_SYS_STATE,
+  SYS_STATUS), and waits until the local position is valid (fresh);
+* streams SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED, position + velocity +
+  acceleration + yaw) from a dedicated thread at ``setpoint_rate_hz`` (>= 50 Hz) from the moment
+  it connects and never pauses: without a new setpoint it repeats the last one (at first a hold
+  at the current position), since PX4 leaves OFFBOARD and runs its failsafe when the stream
+  stops for COM_OF_LOSS_T (about 1 s);
+* OFFBOARD with MAV_CMD_DO_SET_MODE (custom main mode 6), after streaming for >= 1 s as PX4
+  requires; arm/disarm with MAV_CMD_COMPONENT_ARM_DISARM, reading COMMAND_ACK and retrying while
+  PX4 answers TEMPORARILY_REJECTED (it refuses arming for a few seconds after boot);
+* takes off by raising the setpoint only after arming, and reports airborne only when
+  EXTENDED_SYS_STATE says IN_AIR (spool-up takes about a second); lands with
+  MAV_CMD_NAV_LAND, waits for ON_GROUND and disarms;
+* checks every setpoint (finite, inside the geofence, speed limit) before it is queued;
+* forwards the external pose: VIO as ODOMETRY, motion capture as ATT_POS_MOCAP.
+
+Arming anything needs ``allow_arm=True`` (the CLI's ``--arm``); without it :meth:`arm` raises.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from softdrone_core.errors import FlightError, FlightInputError
+
+from ..interfaces import VEHICLES, Setpoint, VehicleHealth, VehicleState
+from . import protocol as P
+from .protocol import mavlink, mavutil
+
+log = logging.getLogger(__name__)
+
+
+class Px4Error(FlightError):
+    """PX4 refused a command or did not answer."""
+
+
+class SetpointRejected(FlightError):
+    """A setpoint failed the pre-send check (non-finite, outside the geofence, too fast)."""
+
+
+@dataclass(frozen=True)
+class Geofence:
+    """Axis-aligned box in world ENU (m) plus a speed limit (m/s) every setpoint must respect."""
+
+    min_m: tuple[float, float, float] = (-20.0, -20.0, -0.5)
+    max_m: tuple[float, float, float] = (20.0, 20.0, 6.0)
+    max_speed_m_s: float = 4.0  # paper's fastest grasp is 3 m/s; leave margin for the approach
+
+    def check(self, sp: Setpoint) -> str | None:
+        """None when ``sp`` may be sent, else why not."""
+        if not sp.is_finite():
+            return "setpoint is not finite"
+        p = sp.p_world
+        if np.any(p < np.array(self.min_m)) or np.any(p > np.array(self.max_m)):
+            return f"setpoint ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m is outside the geofence"
+        speed = float(np.linalg.norm(sp.v_world))
+        if speed > self.max_speed_m_s:
+            return f"setpoint speed {speed:.2f} m/s exceeds the limit {self.max_speed_m_s:.2f} m/s"
+        return None
+
+
+@dataclass(frozen=True)
+class Px4Config:
+    setpoint_rate_hz: float = 50.0       # issue 8: >= 50 Hz
+    telemetry_rate_hz: float = 50.0      # LOCAL_POSITION_NED / ATTITUDE_QUATERNION
+    status_rate_hz: float = 5.0          # EXTENDED_SYS_STATE, SYS_STATUS
+    heartbeat_timeout_s: float = 1.5     # link considered lost after this long without an autopilot heartbeat
+    position_timeout_s: float = 0.5      # estimate considered stale
+    stream_before_offboard_s: float = 1.2  # PX4 wants >= 1 s of setpoints before switching to OFFBOARD
+    command_timeout_s: float = 1.0
+    arm_retry_s: float = 15.0            # PX4 denies arming for a few seconds after boot
+    min_battery_fraction: float = 0.2
+    geofence: Geofence = Geofence()
+
+
+class Px4Vehicle:
+    """A PX4 autopilot over a MAVLink link (``udpin:0.0.0.0:14540``, ``serial:/dev/ttyTHS0:921600``, ...)."""
+
+    def __init__(self, url: str, allow_arm: bool = False, config: Px4Config | None = None,
+                 source_system: int = 1, source_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
+                 ground_truth=None):
+        self.cfg = config or Px4Config()
+        self.allow_arm = allow_arm
+        self.url = url
+        self._conn = _open(url, source_system, source_component)
+        self._t0 = time.monotonic()
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self.target_system: int | None = None
+        self.target_component: int | None = None
+        self._hb_time = -math.inf
+        self._lpos_time = -math.inf
+        self._custom_mode = 0
+        self._base_mode = 0
+        self._landed_state = mavlink.MAV_LANDED_STATE_UNDEFINED
+        self._p_ned = np.zeros(3)
+        self._v_ned = np.zeros(3)
+        self._q_ned_frd = np.array([1.0, 0, 0, 0])
+        self._w_frd = np.zeros(3)
+        self._battery = 1.0
+        self._acks: dict[int, tuple[int, float]] = {}
+        self._setpoint_ned: tuple | None = None
+        self._engaged_offboard = False
+        self._sent_setpoints = 0
+        self.setpoint_intervals_s: list[float] = []  # for the jitter benchmark
+        self._ground_truth = ground_truth
+        self._rx = threading.Thread(target=self._rx_loop, name="px4-rx", daemon=True)
+        self._tx = threading.Thread(target=self._tx_loop, name="px4-setpoints", daemon=True)
+
+    # ---- connection -------------------------------------------------------------------------
+    def connect(self, timeout_s: float = 30.0) -> None:
+        """Wait for the autopilot, request telemetry, start the setpoint stream, wait for a valid position."""
+        deadline = time.monotonic() + timeout_s
+        while self.target_system is None:
+            if time.monotonic() > deadline:
+                raise Px4Error(f"no autopilot heartbeat on {self.url} within {timeout_s:.0f} s")
+            self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            msg = self._conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            if msg is None or not _is_autopilot(msg):
+                continue
+            self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
+            self._on_message(msg)
+        log.info("PX4: autopilot system %d component %d on %s", self.target_system, self.target_component, self.url)
+        self._rx.start()
+        for msg_id, rate in ((mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.cfg.telemetry_rate_hz),
+                             (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, self.cfg.telemetry_rate_hz),
+                             (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, self.cfg.status_rate_hz),
+                             (mavlink.MAVLINK_MSG_ID_SYS_STATUS, self.cfg.status_rate_hz)):
+            self._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate, wait_ack=False)
+        while not self._position_fresh():
+            if time.monotonic() > deadline:
+                raise Px4Error("PX4 sends no valid local position (is the estimator running? is VIO/mocap fed?)")
+            time.sleep(0.05)
+        with self._lock:
+            self._setpoint_ned = self._hold_here_ned()
+        self._tx.start()
+
+    # ---- Vehicle protocol ---------------------------------------------------------------------
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    def state(self) -> VehicleState:
+        with self._lock:
+            return VehicleState(
+                self.now(), P.p_enu_from_ned(self._p_ned), P.p_enu_from_ned(self._v_ned),
+                P.q_enu_flu_from_ned_frd(self._q_ned_frd), P.frd_to_flu(self._w_frd),
+                armed=bool(self._base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+                in_air=self._landed_state in (mavlink.MAV_LANDED_STATE_IN_AIR, mavlink.MAV_LANDED_STATE_LANDING),
+                landed=self._landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND,
+                mode=P.mode_name(self._custom_mode), position_valid=self._position_fresh(),
+                battery_fraction=self._battery)
+
+    def ground_truth(self) -> VehicleState | None:
+        return self._ground_truth() if self._ground_truth else None
+
+    def arm(self) -> None:
+        if not self.allow_arm:
+            raise FlightInputError("refusing to arm a real vehicle without --arm")
+        deadline = time.monotonic() + self.cfg.arm_retry_s
+        while True:
+            res = self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0)
+            if res == mavlink.MAV_RESULT_ACCEPTED:
+                return
+            if time.monotonic() > deadline or res not in (mavlink.MAV_RESULT_TEMPORARILY_REJECTED, None):
+                raise Px4Error(f"PX4 refused to arm ({_result_name(res)}); check the pre-arm messages in QGroundControl")
+            time.sleep(0.5)
+
+    def disarm(self) -> None:
+        res = self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0)
+        if res != mavlink.MAV_RESULT_ACCEPTED:
+            raise Px4Error(f"PX4 refused to disarm ({_result_name(res)})")
+
+    def engage_offboard(self) -> None:
+        """Switch to OFFBOARD (the stream has been running for the time PX4 requires)."""
+        wait = self.cfg.stream_before_offboard_s - self._stream_age_s()
+        if wait > 0:
+            time.sleep(wait)
+        res = self._command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, P.MAIN_OFFBOARD, 0)
+        if res != mavlink.MAV_RESULT_ACCEPTED:
+            raise Px4Error(f"PX4 rejected OFFBOARD ({_result_name(res)})")
+        deadline = time.monotonic() + self.cfg.command_timeout_s * 2
+        while P.decode_custom_mode(self._custom_mode)[0] != P.MAIN_OFFBOARD:
+            if time.monotonic() > deadline:
+                raise Px4Error("PX4 accepted OFFBOARD but does not report it")
+            time.sleep(0.02)
+        self._engaged_offboard = True
+
+    def takeoff(self, height_m: float, timeout_s: float = 10.0) -> None:
+        st = self.state()
+        target = st.p_world + np.array([0.0, 0.0, height_m])
+        self.send_setpoint(Setpoint.hold(self.now(), st.p_world, st.yaw_rad))
+        self.engage_offboard()
+        self.arm()
+        self.send_setpoint(Setpoint.hold(self.now(), target, st.yaw_rad))
+        deadline = time.monotonic() + timeout_s
+        while True:
+            s = self.state()
+            if s.in_air and s.p_world[2] > st.p_world[2] + 0.8 * height_m:
+                return
+            if time.monotonic() > deadline:
+                raise Px4Error(f"take-off did not reach {height_m:.2f} m within {timeout_s:.0f} s "
+                               f"(landed state {self._landed_state}, z {s.p_world[2]:.2f} m)")
+            if not self.health().link_ok:
+                raise Px4Error("link lost during take-off")
+            time.sleep(0.05)
+
+    def send_setpoint(self, sp: Setpoint) -> None:
+        why = self.cfg.geofence.check(sp)
+        if why:
+            raise SetpointRejected(why)
+        p, v, a = P.p_ned_from_enu(sp.p_world), P.p_ned_from_enu(sp.v_world), P.p_ned_from_enu(sp.a_world)
+        with self._lock:
+            self._setpoint_ned = (p, v, a, P.yaw_ned(sp.yaw_rad))
+
+    def hold(self) -> None:
+        with self._lock:
+            self._setpoint_ned = self._hold_here_ned()
+
+    def land(self, timeout_s: float = 30.0) -> bool:
+        res = self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+        if res != mavlink.MAV_RESULT_ACCEPTED:
+            log.warning("PX4 rejected NAV_LAND (%s)", _result_name(res))
+        self._engaged_offboard = False
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND:
+                if self.state().armed:
+                    try:
+                        self.disarm()
+                    except Px4Error:
+                        pass  # PX4 disarms by itself after landing (COM_DISARM_LAND)
+                return True
+            time.sleep(0.05)
+        return False
+
+    def wait(self, dt_s: float) -> None:
+        time.sleep(max(0.0, dt_s))
+
+    def health(self) -> VehicleHealth:
+        now = time.monotonic()
+        mode = P.decode_custom_mode(self._custom_mode)
+        msgs = []
+        offboard_ok = True
+        if self._engaged_offboard and mode[0] != P.MAIN_OFFBOARD:
+            offboard_ok = False
+            msgs.append(f"PX4 left OFFBOARD (now {P.mode_name(self._custom_mode)})")
+        failsafe = self._engaged_offboard and mode[0] == P.MAIN_AUTO and mode[1] in (
+            P.SUB_AUTO_LOITER, P.SUB_AUTO_LAND, P.SUB_AUTO_RTL)
+        return VehicleHealth(link_ok=now - self._hb_time < self.cfg.heartbeat_timeout_s,
+                             estimate_ok=self._position_fresh(),
+                             battery_ok=self._battery >= self.cfg.min_battery_fraction,
+                             offboard_ok=offboard_ok, failsafe=failsafe, messages=tuple(msgs))
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in (self._tx, self._rx):
+            if t.is_alive():
+                t.join(timeout=2)
+        self._conn.close()
+
+    # ---- external pose ------------------------------------------------------------------------
+    def send_odometry(self, t_s: float, p_world, q_wxyz, v_world, omega_body=(0.0, 0.0, 0.0),
+                      estimator: int = mavlink.MAV_ESTIMATOR_TYPE_VIO) -> None:
+        """Forward a VIO pose to PX4 as ODOMETRY (pose in MAV_FRAME_LOCAL_NED, twist in MAV_FRAME_BODY_FRD)."""
+        q_ned = P.q_ned_frd_from_enu_flu(q_wxyz)
+        p = P.p_ned_from_enu(p_world)
+        R_ned_frd = _R(q_ned)
+        v_body_frd = R_ned_frd.T @ P.p_ned_from_enu(v_world)
+        w_frd = P.flu_to_frd(omega_body)
+        nan21 = [math.nan] + [0.0] * 20
+        self._conn.mav.odometry_send(
+            int(t_s * 1e6), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+            *map(float, p), [float(x) for x in q_ned], *map(float, v_body_frd), *map(float, w_frd),
+            nan21, nan21, 0, estimator, 100)
+
+    def send_mocap(self, t_s: float, p_world, q_wxyz) -> None:
+        """Forward a motion-capture pose as ATT_POS_MOCAP (NED, FRD attitude)."""
+        q_ned = P.q_ned_frd_from_enu_flu(q_wxyz)
+        p = P.p_ned_from_enu(p_world)
+        self._conn.mav.att_pos_mocap_send(int(t_s * 1e6), [float(x) for x in q_ned], *map(float, p),
+                                          [math.nan] + [0.0] * 20)
+
+    # ---- internals ----------------------------------------------------------------------------
+    def _position_fresh(self) -> bool:
+        return time.monotonic() - self._lpos_time < self.cfg.position_timeout_s
+
+    def _hold_here_ned(self) -> tuple:
+        yaw = math.atan2(*(_R(self._q_ned_frd)[[1, 0], 0]))
+        return (self._p_ned.copy(), np.zeros(3), np.zeros(3), yaw)
+
+    def _stream_age_s(self) -> float:
+        return self._sent_setpoints / self.cfg.setpoint_rate_hz
+
+    def _command(self, command: int, *params: float, wait_ack: bool = True) -> int | None:
+        ps = list(params) + [0.0] * (7 - len(params))
+        deadline = time.monotonic() + self.cfg.command_timeout_s
+        sent_at = time.monotonic()
+        for confirmation in range(3):
+            self._conn.mav.command_long_send(self.target_system, self.target_component, command, confirmation, *ps)
+            if not wait_ack:
+                return None
+            while time.monotonic() < deadline:
+                ack = self._acks.get(command)
+                if ack and ack[1] >= sent_at:
+                    if ack[0] == mavlink.MAV_RESULT_IN_PROGRESS:
+                        deadline = time.monotonic() + self.cfg.command_timeout_s
+                        sent_at = ack[1]
+                        continue
+                    return ack[0]
+                time.sleep(0.005)
+            deadline = time.monotonic() + self.cfg.command_timeout_s
+        return None
+
+    def _rx_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self._conn.recv_match(blocking=True, timeout=0.1)
+            except (OSError, ValueError) as exc:  # link gone; health() reports it
+                log.debug("PX4 rx: %s", exc)
+                time.sleep(0.05)
+                continue
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            if msg.get_srcSystem() != self.target_system or msg.get_srcComponent() != self.target_component:
+                continue  # another system or component on the link
+            self._on_message(msg)
+
+    def _on_message(self, msg) -> None:
+        t = msg.get_type()
+        now = time.monotonic()
+        with self._lock:
+            if t == "HEARTBEAT":
+                self._hb_time, self._custom_mode, self._base_mode = now, msg.custom_mode, msg.base_mode
+            elif t == "LOCAL_POSITION_NED":
+                vals = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+                if all(math.isfinite(x) for x in vals):
+                    self._p_ned, self._v_ned = np.array(vals[:3]), np.array(vals[3:])
+                    self._lpos_time = now
+            elif t == "ATTITUDE_QUATERNION":
+                q = np.array([msg.q1, msg.q2, msg.q3, msg.q4])
+                if np.all(np.isfinite(q)) and np.linalg.norm(q) > 0.5:
+                    self._q_ned_frd = q / np.linalg.norm(q)
+                    self._w_frd = np.array([msg.rollspeed, msg.pitchspeed, msg.yawspeed])
+            elif t == "EXTENDED_SYS_STATE":
+                self._landed_state = msg.landed_state
+            elif t == "SYS_STATUS":
+                if msg.battery_remaining >= 0:
+                    self._battery = msg.battery_remaining / 100.0
+            elif t == "COMMAND_ACK":
+                self._acks[msg.command] = (msg.result, now)
+
+    def _tx_loop(self) -> None:
+        period = 1.0 / self.cfg.setpoint_rate_hz
+        next_t = time.monotonic()
+        last = None
+        hb_next = next_t
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now < next_t:
+                time.sleep(next_t - now)
+                continue
+            next_t += period
+            if next_t < now - period:  # fell behind (a stall): do not burst, resume the cadence
+                next_t = now + period
+            with self._lock:
+                sp = self._setpoint_ned
+            if sp is not None:
+                p, v, a, yaw = sp
+                try:
+                    self._conn.mav.set_position_target_local_ned_send(
+                        int((now - self._t0) * 1000) & 0xFFFFFFFF, self.target_system, self.target_component,
+                        mavlink.MAV_FRAME_LOCAL_NED, P.TYPE_MASK_POS_VEL_ACC_YAW,
+                        *map(float, p), *map(float, v), *map(float, a), float(yaw), 0.0)
+                except OSError as exc:
+                    log.debug("PX4 tx: %s", exc)
+                self._sent_setpoints += 1
+                if last is not None:
+                    self.setpoint_intervals_s.append(now - last)
+                    if len(self.setpoint_intervals_s) > 100_000:
+                        del self.setpoint_intervals_s[:50_000]
+                last = now
+            if now >= hb_next:
+                hb_next = now + 1.0
+                try:
+                    self._conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                                  mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
+                except OSError:
+                    pass
+
+
+def _open(url: str, source_system: int, source_component: int):
+    dev = url
+    baud = 57600
+    if url.startswith("serial:"):
+        parts = url.split(":")
+        if len(parts) < 2 or not parts[1]:
+            raise FlightInputError(f"--connect {url}: expected serial:DEVICE[:BAUD]")
+        dev = parts[1]
+        if len(parts) > 2:
+            try:
+                baud = int(parts[2])
+            except ValueError:
+                raise FlightInputError(f"--connect {url}: baud rate '{parts[2]}' is not a number") from None
+    elif not url.startswith(("udpin:", "udpout:", "udp:", "tcp:", "tcpin:")):
+        raise FlightInputError(f"--connect {url}: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT "
+                               "or serial:DEVICE:BAUD")
+    try:
+        return mavutil.mavlink_connection(dev, baud=baud, source_system=source_system,
+                                          source_component=source_component, dialect="common", autoreconnect=True)
+    except Exception as exc:  # pymavlink raises bare exceptions for bad devices/ports
+        raise FlightInputError(f"--connect {url}: cannot open the link ({exc})") from None
+
+
+def _is_autopilot(msg) -> bool:
+    return (msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+            and msg.type not in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL,
+                                 mavlink.MAV_TYPE_CAMERA))
+
+
+def _R(q_wxyz) -> np.ndarray:
+    w, x, y, z = q_wxyz
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _result_name(res: int | None) -> str:
+    if res is None:
+        return "no COMMAND_ACK"
+    enum = mavlink.enums.get("MAV_RESULT", {})
+    return enum[res].name if res in enum else str(res)
+
+
+@VEHICLES.register("px4")
+def _make_px4(url: str, allow_arm: bool = False) -> Px4Vehicle:
+    v = Px4Vehicle(url, allow_arm=allow_arm)
+    v.connect()
+    return v

@@ -1,0 +1,42 @@
+"""PX4 backend against the PX4-compatible simulated vehicle over real UDP sockets on localhost."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from fly.px4.sim_endpoint import Px4SimEndpoint, SimVehicleConfig
+from fly.px4.vehicle import Px4Config, Px4Vehicle
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.fixture
+def link():
+    """(make_vehicle, make_sim): both ends on one fresh UDP port; everything closed afterwards."""
+    port = free_udp_port()
+    made = []
+
+    def make_sim(**cfg) -> Px4SimEndpoint:
+        sim = Px4SimEndpoint(f"udpout:127.0.0.1:{port}", config=SimVehicleConfig(**{"boot_arm_delay_s": 0.5, **cfg}))
+        made.append(sim)
+        return sim.start()
+
+    def make_vehicle(allow_arm: bool = True, **cfg) -> Px4Vehicle:
+        v = Px4Vehicle(f"udpin:127.0.0.1:{port}", allow_arm=allow_arm, config=Px4Config(**cfg))
+        made.append(v)
+        return v
+
+    yield make_vehicle, make_sim
+    for obj in reversed(made):
+        try:
+            obj.close() if isinstance(obj, Px4Vehicle) else obj.stop()
+        except Exception:
+            pass
