@@ -15,7 +15,7 @@ snap, int_0^tf (x'''')^2 dt = (2/t_f)^7 c^T Q c with Q the snap Gram matrix in s
 Two solvers that must agree (tests check 1e-6):
 
 * :func:`solve_kkt` - the closed-form KKT system [[2Q, A^T], [A, 0]] [c; l] = [0; b],
-  one solve for the three axes;
+  one LU solve for the three axes;
 * :class:`CvxpyMinSnap` - the same QP as a cvxpy problem with parameters
   (constraint matrix and right-hand side), compiled once (DPP) and re-solved.
 """
@@ -74,32 +74,28 @@ _Q_NORM = Q_SNAP / _Q_SCALE
 Q_SNAP.setflags(write=False)
 
 
+_POW_IDX = np.array([[k - n if k >= n else 0 for k in range(N_COEFF)] for n in range(3)])
+_FALL3 = _FALL[:3].copy()  # zero where k < n, so the clamped power index is harmless
+
+
 def basis_rows(s: float) -> np.ndarray:
     """Rows (3 x 11): value, first and second s-derivative of P_0..P_10 at ``s``."""
-    k = _K
-    pw = np.empty(N_COEFF)
-    pw[0] = 1.0
-    for i in range(1, N_COEFF):
-        pw[i] = pw[i - 1] * s
-    out = np.empty((3, N_COEFF))
-    for n in range(3):
-        mono = np.zeros(N_COEFF)
-        mono[n:] = _FALL[n, n:] * pw[: N_COEFF - n]
-        out[n] = mono @ _C_MONO
-    del k
-    return out
+    return (np.power(s, _K)[_POW_IDX] * _FALL3) @ _C_MONO
 
 
-_END_ROWS = np.concatenate([basis_rows(-1.0), np.zeros((3, N_COEFF)), basis_rows(1.0)])
-_DSCALE = np.array([1.0, 2.0, 4.0])  # d^n/dtau^n = 2^n d^n/ds^n, tau = t / t_f
+_DSCALE = np.array([1.0, 2.0, 4.0]).reshape(3, 1)  # d^n/dtau^n = 2^n d^n/ds^n, tau = t / t_f
+_A_START = basis_rows(-1.0) * _DSCALE
+_A_END = basis_rows(1.0) * _DSCALE
+
+
+def grasp_rows(tau_g: float) -> np.ndarray:
+    """Rows (3 x 11) of the grasp-time constraints: p, dp/dtau, d2p/dtau2 at ``tau_g``."""
+    return basis_rows(2.0 * tau_g - 1.0) * _DSCALE
 
 
 def constraint_matrix(tau_g: float) -> np.ndarray:
     """A (9 x 11): rows p, dp/dtau, d2p/dtau2 at tau = 0, tau_g, 1 (tau = t / t_f)."""
-    A = _END_ROWS.copy()
-    A[3:6] = basis_rows(2.0 * tau_g - 1.0)
-    A *= np.tile(_DSCALE, 3).reshape(9, 1)
-    return A
+    return np.concatenate([_A_START, grasp_rows(tau_g), _A_END])
 
 
 def constraint_rhs(start: np.ndarray, grasp: np.ndarray, end: np.ndarray, t_f: float) -> np.ndarray:
@@ -117,21 +113,26 @@ def _check_tau(tau_g: float) -> None:
         raise ValueError(f"grasp time must lie within [{lo}, {hi}] of the duration; t_g / t_f = {tau_g:.3f}")
 
 
-_KKT_BASE = np.zeros((N_COEFF + N_CONSTRAINTS, N_COEFF + N_CONSTRAINTS))
+_NK = N_COEFF + N_CONSTRAINTS
+_KKT_BASE = np.zeros((_NK, _NK))
 _KKT_BASE[:N_COEFF, :N_COEFF] = 2.0 * _Q_NORM
+for _rows, _at in ((_A_START, N_COEFF), (_A_END, N_COEFF + 6)):
+    _KKT_BASE[_at:_at + 3, :N_COEFF] = _rows
+    _KKT_BASE[:N_COEFF, _at:_at + 3] = _rows.T
 
 
 def solve_kkt(tau_g: float, b: np.ndarray) -> np.ndarray:
-    """Closed-form min-snap Legendre coefficients (11 x n_axes) from the KKT system.
+    """Closed-form min-snap Legendre coefficients (11 x n_axes) from the 20 x 20 KKT system.
 
-    min c^T Q c  s.t.  A c = b   <=>   [[2Q, A^T], [A, 0]] [c; lambda] = [0; b].
+    min c^T Q c  s.t.  A c = b   <=>   [[2Q, A^T], [A, 0]] [c; lambda] = [0; b]
+    (only the three grasp-time rows of A change between solves).
     """
     _check_tau(tau_g)
-    A = constraint_matrix(tau_g)
+    rows = grasp_rows(tau_g)
     K = _KKT_BASE.copy()
-    K[:N_COEFF, N_COEFF:] = A.T
-    K[N_COEFF:, :N_COEFF] = A
-    rhs = np.zeros((N_COEFF + N_CONSTRAINTS, b.shape[1]))
+    K[N_COEFF + 3:N_COEFF + 6, :N_COEFF] = rows
+    K[:N_COEFF, N_COEFF + 3:N_COEFF + 6] = rows.T
+    rhs = np.zeros((_NK, b.shape[1]))
     rhs[N_COEFF:] = b
     return np.linalg.solve(K, rhs)[:N_COEFF]
 
@@ -144,9 +145,10 @@ def snap_cost(coeffs: np.ndarray, t_f: float) -> float:
 class CvxpyMinSnap:
     """The min-snap QP as a parametrised cvxpy problem (compiled once, re-solved fast).
 
-    Parameters are the constraint matrix A(tau_g) and the right-hand side b; the
-    objective uses a constant factor L with L^T L = Q (scaled), so the problem is
-    DPP and cvxpy caches its canonicalisation across solves.
+    Parameters are the grasp-time rows of the constraint matrix (the end-point
+    rows are constants) and the right-hand side b; the objective uses a constant
+    factor L with L^T L = Q (scaled), so the problem is DPP and cvxpy caches its
+    canonicalisation across solves.
     """
 
     def __init__(self, n_axes: int = 3, solver: str = "CLARABEL") -> None:
@@ -154,19 +156,20 @@ class CvxpyMinSnap:
 
         self.solver = solver
         self.c = cp.Variable((N_COEFF, n_axes))
-        self.A = cp.Parameter((N_CONSTRAINTS, N_COEFF))
+        self.A_g = cp.Parameter((3, N_COEFF))
         self.b = cp.Parameter((N_CONSTRAINTS, n_axes))
         D4 = _derivative_matrix(4)[: N_COEFF - 4]
         G_sqrt = np.sqrt([2.0 / (2 * k + 1) for k in range(N_COEFF - 4)]).reshape(-1, 1)
         L = G_sqrt * D4 / np.sqrt(_Q_SCALE)  # L^T L = Q / scale
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(L @ self.c)), [self.A @ self.c == self.b])
+        cons = [_A_START @ self.c == self.b[0:3], self.A_g @ self.c == self.b[3:6], _A_END @ self.c == self.b[6:9]]
+        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(L @ self.c)), cons)
         if not self.problem.is_dpp():
             raise RuntimeError("min-snap problem is not DPP")
 
     def solve(self, tau_g: float, b: np.ndarray) -> np.ndarray:
         """Legendre coefficients (11 x n_axes); the first call compiles, later calls re-solve."""
         _check_tau(tau_g)
-        self.A.value = constraint_matrix(tau_g)
+        self.A_g.value = grasp_rows(tau_g)
         self.b.value = np.asarray(b, dtype=float)
         opts = {}
         if self.solver == "CLARABEL":
