@@ -1,7 +1,65 @@
-"""CLI commands: fly_px4 (thin: parse options, call the stage)."""
+"""CLI: `softdrone fly mission` (PX4 over MAVLink) and `softdrone fly sim-vehicle` (thin)."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Optional
 
 import typer
 
+from .common import console, parse_floats
+
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to the group."""
+    @app.command("sim-vehicle")
+    def sim_vehicle(
+        listen: str = typer.Option("udpout:127.0.0.1:14540", "--listen",
+                                   help="MAVLink endpoint (PX4 SITL convention: udpout to the companion's 14540)."),
+        duration: Optional[float] = typer.Option(None, "--duration", help="Stop after this many seconds (default: Ctrl+C)."),
+        offboard_loss: str = typer.Option("hold", "--offboard-loss", help="Action when setpoints stop: hold | land."),
+        boot_delay: float = typer.Option(3.0, "--boot-delay", help="Seconds after start during which arming is refused."),
+    ) -> None:
+        """Run the flight-core simulator behind a MAVLink endpoint that behaves like PX4.
+
+        Example: softdrone fly sim-vehicle --listen udpout:127.0.0.1:14540
+        """
+        from fly.px4.sim_endpoint import serve_sim_vehicle
+
+        serve_sim_vehicle(listen, duration_s=duration, offboard_loss_action=offboard_loss,
+                          boot_arm_delay_s=boot_delay, say=lambda s: console.print(s, highlight=False))
+
+    @app.command("mission")
+    def mission(
+        connect: str = typer.Option(..., "--connect", help="udpin:0.0.0.0:14540 | serial:/dev/ttyTHS0:921600 | tcp:HOST:PORT"),
+        object_name: str = typer.Option("medkit", "--object", help="Target object model."),
+        speed: float = typer.Option(0.5, "--speed", help="Grasp speed (m/s); the paper flew 0.5-3."),
+        target_source: str = typer.Option("oracle", "--target-source", help="model | oracle | mocap"),
+        target_pose: Optional[str] = typer.Option(None, "--target-pose",
+                                                  help="Virtual target X,Y,Z,YAW (world ENU from take-off; m, rad)."),
+        model: Optional[pathlib.Path] = typer.Option(None, "--model", help="model.json of `softdrone train export`."),
+        gripper: str = typer.Option("sim", "--gripper", help="sim | serial:PORT[:BAUD] | gpio[:CHIP:B1:B0]"),
+        camera: str = typer.Option("none", "--camera", help="none | realsense | replay:BAG (for --target-source model)"),
+        arm: bool = typer.Option(False, "--arm", help="Allow arming the vehicle (required for anything but the simulator)."),
+        config: Optional[pathlib.Path] = typer.Option(None, "--config", help="Mission YAML (mission:, px4: sections)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the observation point and the oracle's noise."),
+        out: pathlib.Path = typer.Option(pathlib.Path("flight"), "--out", help="Flight log folder."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --out."),
+    ) -> None:
+        """Fly a grasp mission on PX4 over MAVLink (real vehicle or SITL); prints `success` or `failure: <reason>`.
+
+        Without a real target, --target-source oracle --target-pose X,Y,Z,YAW places a virtual one that
+        the oracle observes from the vehicle's reported pose through the camera model.
+
+        Example: softdrone fly mission --connect udpin:0.0.0.0:14540 --target-source oracle --target-pose 2,0,0,0 --arm --out flight1
+        """
+        from fly.px4.mission import run_px4_mission
+
+        pose = parse_floats(target_pose, 4, "--target-pose") if target_pose else None
+        res = run_px4_mission(connect, object_name=object_name, speed=speed, target_source=target_source,
+                              target_pose=pose, model=model, gripper=gripper, camera=camera, allow_arm=arm,
+                              config=config, seed=seed, out=out, overwrite=overwrite,
+                              say=lambda s: console.print(s, highlight=False))
+        console.print("success" if res.success else f"failure: {res.reason}", highlight=False)
+        console.print(f"flight log: {res.log_dir}")
+        if not res.success:
+            raise typer.Exit(1)

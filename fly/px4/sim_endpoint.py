@@ -304,3 +304,26 @@ class Px4SimEndpoint:
             m.extended_sys_state_send(R.MAV_VTOL_STATE_MC, ls)
         if self._due(R.MAVLINK_MSG_ID_SYS_STATUS, now):
             m.sys_status_send(0, 0, 0, 500, 15800, -1, int(round(self.battery * 100)), 0, 0, 0, 0, 0, 0)
+
+
+def serve_sim_vehicle(url: str, duration_s: float | None = None, offboard_loss_action: str = "hold",
+                      boot_arm_delay_s: float = 3.0, say=print) -> list[tuple[float, str]]:
+    """Run the endpoint in the foreground until ``duration_s`` or Ctrl+C; returns its event log."""
+    from softdrone_core.errors import FlightInputError
+
+    if offboard_loss_action not in ("hold", "land"):
+        raise FlightInputError(f"--offboard-loss: expected hold or land, got '{offboard_loss_action}'")
+    if not url.startswith(("udpout:", "udpin:", "udp:", "tcpin:", "tcp:")):
+        raise FlightInputError(f"--listen {url}: expected udpout:HOST:PORT (or udpin:, tcpin:)")
+    sim = Px4SimEndpoint(url, config=SimVehicleConfig(boot_arm_delay_s=boot_arm_delay_s,
+                                                      offboard_loss_action=offboard_loss_action))
+    say(f"sim-vehicle: PX4-compatible simulator on {url} (Ctrl+C stops)")
+    try:
+        sim.run(duration_s)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sim.conn.close()
+    for t, e in sim.events:
+        say(f"  {t:7.2f} s  {e}")
+    return sim.events
