@@ -72,17 +72,20 @@ class SynthResult:
 
 
 def sweep_poses(rng: np.random.Generator, target_world: np.ndarray, frames: int,
-                distance_m: tuple[float, float] = (0.5, 2.0)) -> list[SE3]:
+                distance_m: tuple[float, float] = (0.5, 2.0), side: int | None = None) -> list[SE3]:
     """A smooth hand-held sweep around ``target_world``: T_world_cam per frame.
 
-    Azimuth sweeps 100-160 deg, elevation 30-70 deg, distance over ``distance_m``
+    Azimuth sweeps 60-100 deg centred on a side view across the world x axis
+    (board and object side by side in the image; ``side`` = sign of world y the
+    camera stays on, random if None), elevation 30-70 deg, distance over ``distance_m``
     (slow sinusoids with random phase); hand shake is a sum of low-frequency
     sinusoids on the eye (+-2 cm), the look point (+-4 cm) and roll (+-8 deg).
     """
     s = np.linspace(0.0, 1.0, max(frames, 1))
-    a0 = rng.uniform(-np.pi, np.pi)
-    span = np.radians(rng.uniform(100, 160)) * rng.choice([-1, 1])
-    az = a0 + span * (s - 0.5 * np.sin(2 * np.pi * s) / (2 * np.pi))  # ease in/out
+    span = np.radians(rng.uniform(60, 100)) * rng.choice([-1, 1])
+    side = side if side is not None else int(rng.choice([-1, 1]))
+    a0 = np.sign(side) * np.pi / 2 + np.radians(rng.uniform(-15, 15)) - span / 2
+    az = a0 + span * (s - np.sin(2 * np.pi * s) / (2 * np.pi))  # ease in/out
     el = np.radians(50 + 20 * np.sin(2 * np.pi * (rng.uniform(0.6, 1.2) * s + rng.uniform())))
     dmin, dmax = distance_m
     dist = 0.5 * (dmin + dmax) + 0.5 * (dmax - dmin) * np.sin(2 * np.pi * (rng.uniform(0.8, 1.5) * s + rng.uniform()))
@@ -121,9 +124,10 @@ def run_synth(out: str | pathlib.Path, object_name: str = "medkit", board: tuple
               size: tuple[int, int] = (1280, 720), compressed: bool = False, coco_dir: str | pathlib.Path | None = None,
               occluder: bool = False, overwrite: bool = False, camera: PinholeCamera | None = None,
               clutter: int = 6, motion_blur: bool = False, jpeg_quality: int = 90,
-              val_every: int = 5) -> SynthResult:
+              val_every: int = 5, distance_m: tuple[float, float] = (0.5, 2.0)) -> SynthResult:
     """Render ``frames`` frames of a seeded sweep and write the bag, the sidecar and optionally COCO.
 
+    ``distance_m``: range of camera distances to the scene centre over the sweep.
     ``size`` resizes the D455 colour camera (default intrinsics of the paper) or
     ``camera``. With ``coco_dir`` the ground truth (visibility from the renderer)
     also goes straight into a COCO keypoint dataset (every ``val_every``-th frame
@@ -145,9 +149,10 @@ def run_synth(out: str | pathlib.Path, object_name: str = "medkit", board: tuple
     if (cam.width, cam.height) != tuple(size):
         cam = cam.resize(int(size[0]), int(size[1]))
     rng = np.random.default_rng(seed)
-    scene = tabletop_scene(obj, rng, board=board, square_m=square_m, clutter=clutter, occluder=occluder)
+    side = int(rng.choice([-1, 1]))
+    scene = tabletop_scene(obj, rng, board=board, square_m=square_m, clutter=clutter, occluder=occluder, view_side=side)
     renderer = Renderer(scene)
-    poses = sweep_poses(rng, scene_look_target(scene), frames)
+    poses = sweep_poses(rng, scene_look_target(scene), frames, distance_m, side)
     topics = CameraTopics().compressed() if compressed else CameraTopics()
     T_wb, T_wo = scene.board.T_world_board, scene.T_world_object
     with contextlib.ExitStack() as stack:

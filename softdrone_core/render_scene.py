@@ -64,34 +64,37 @@ def random_clutter(rng: np.random.Generator, n: int, table: Table, avoid_xy: lis
 
 def tabletop_scene(obj: ObjectModel, rng: np.random.Generator, board: tuple[int, int] = (8, 13),
                    square_m: float = 0.04, clutter: int = 6, occluder: bool = False,
-                   table_height_m: float = 0.75, lighting: Lighting | None = None) -> Scene:
+                   table_height_m: float = 0.75, lighting: Lighting | None = None, view_side: int = 1) -> Scene:
     """The annotation scene: board (``cols`` x ``rows`` inner corners) flat on a table, the target beside it.
 
-    World frame: ENU, origin on the floor under the table-top centre. The board's
-    centre sits at x = -0.22 m (yaw +-10 deg), the object at x = +0.25 m (random
-    yaw), both on the table top; ``occluder`` adds a tall post just beyond the
-    object (+x) so that views from that side hide some keypoints.
+    World frame: ENU, origin on the floor under the table-top centre. The board
+    lies with its long side (rows) along world x, centre at x = -0.27 m (yaw
+    +-10 deg), the object beyond its end at x = +0.22 m (random yaw), so a camera
+    on either long side of the table sees both side by side; both on the table top; ``occluder`` adds a post (20 cm) between the
+    object and cameras on the ``view_side`` (sign of world y) of the table, so
+    that part of a sweep from that side sees some keypoints hidden behind it.
     """
     cols, rows = int(board[0]), int(board[1])
     table = Table(SE3(np.eye(3), (0.0, 0.0, table_height_m)), size_m=(1.4, 0.9), height_m=table_height_m)
     b0 = Board(cols, rows, square_m)
     x0, x1, y0, y1 = b0.extent_board()
-    yaw_b = np.radians(rng.uniform(-10, 10))
+    yaw_b = np.radians(90 + rng.uniform(-10, 10))
     R_wb = SE3.from_yaw(yaw_b).R @ R_WORLD_BOARD_FLAT
     c_board = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
-    centre_w = np.array([-0.22 + rng.uniform(-0.03, 0.03), rng.uniform(-0.04, 0.04), table_height_m + b0.thickness_m])
+    centre_w = np.array([-0.27 + rng.uniform(-0.03, 0.03), rng.uniform(-0.04, 0.04), table_height_m + b0.thickness_m])
     T_world_board = SE3(R_wb, centre_w - R_wb @ c_board)
     b = Board(cols, rows, square_m, T_world_board, b0.margin_m, b0.thickness_m, float(rng.uniform(0.9, 1.0)))
     board_r = 0.5 * float(np.hypot(x1 - x0, y1 - y0))
-    obj_xy = np.array([0.25 + rng.uniform(-0.04, 0.04), rng.uniform(-0.08, 0.08)])
+    obj_xy = np.array([0.22 + rng.uniform(-0.03, 0.04), rng.uniform(-0.08, 0.08)])
     T_world_object = SE3(SE3.from_yaw(rng.uniform(-np.pi, np.pi)).R, (obj_xy[0], obj_xy[1], table_height_m))
     obj_r = 0.5 * float(np.hypot(obj.dimensions_m[0], obj.dimensions_m[1]))
     occluders: list[Prop] = []
     avoid = [(float(centre_w[0]), float(centre_w[1]), board_r), (float(obj_xy[0]), float(obj_xy[1]), obj_r)]
     if occluder:
-        p = (float(obj_xy[0] + obj_r + 0.07), float(obj_xy[1] + rng.uniform(-0.03, 0.03)), table_height_m)
-        occluders.append(Prop("box", (0.05, 0.12, 0.30), SE3(np.eye(3), p), (0.3, 0.3, 0.35), True))
-        avoid.append((p[0], p[1], 0.1))
+        side = 1.0 if view_side >= 0 else -1.0
+        p = (float(obj_xy[0] + rng.uniform(0.0, 0.05)), float(obj_xy[1] + side * (obj_r + 0.09)), table_height_m)
+        occluders.append(Prop("box", (0.10, 0.04, 0.20), SE3(np.eye(3), p), (0.3, 0.3, 0.35), True))
+        avoid.append((p[0], p[1], 0.08))
     props = random_clutter(rng, clutter, table, avoid)
     # a few large things on the floor around the table (background structure for depth and texture)
     for k in range(3):
