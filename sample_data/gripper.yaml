@@ -28,12 +28,13 @@ placement:                   # finger bases on the gripper plate (drone.yaml gri
   base_tilt_deg: 40.0        # wedge mounts: the straight (open) finger points 40 deg outwards
   front: {base_x_m: 0.085, lateral_y_m: [0.049, -0.049]}
   rear: {base_x_m: -0.085, lateral_y_m: [0.049, -0.049]}
-cameras:                     # lower faces of the frusta, from the mounts in drone.yaml
-  front:                     # D455 at (0.08, 0, 0), pitched 35 deg down; lower image edge
-    point_m: [0.08, 0.0, 0.0]  # atan((720 - 374.53) / 636.94) = 28.48 deg below the axis -> 63.48 deg
-    normal: [-0.894739, 0.0, -0.446589]
-  rear:                      # T265 at (-0.08, 0, 0), yawed 180 deg, pitched 35 deg down; usable lower
-    point_m: [-0.08, 0.0, 0.0] # half-FOV 35 deg assumed (the fisheye's edge is masked) -> 70 deg
+cameras:                     # lower faces of the frusta from the mounts in drone.yaml
+                             # (fly.gripper.finger.lower_frustum_plane; a test keeps them in sync)
+  front:                     # D455 at (0.08, 0, 0) pitched 35 deg down; lower image edge at
+    point_m: [0.08, 0.0, 0.0]  # atan((720 - 0.5 - 374.53) / 636.94) = 28.44 deg below the axis
+    normal: [-0.894468, 0.0, -0.447132]
+  rear:                      # T265 at (-0.08, 0, 0) yawed 180 deg, pitched 35 deg down; usable lower
+    point_m: [-0.08, 0.0, 0.0] # half-FOV 35 deg assumed (the fisheye's outer ring is masked)
     normal: [0.939693, 0.0, -0.342020]
 objective:
   target_m: [0.0, 0.0, -0.30]  # s: the target below the gripper centre

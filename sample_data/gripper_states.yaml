@@ -12,7 +12,7 @@ states:
       front: 0.0
       rear: 0.0
     clearance_m:
-      front: 0.016319
+      front: 0.016373
       rear: 0.005574
     fingertips_body_m:
       front:
@@ -29,43 +29,43 @@ states:
       newton_iterations: 0
       converged: true
   observation:
-    front_winch_rad: 5.167864
-    rear_winch_rad: 3.146756
-    front_contraction_m: 0.0516786
-    rear_contraction_m: 0.0314676
-    objective: -6.926292485036554
-    grasp_area_m4: 0.0006999901934238035
+    front_winch_rad: 5.172284
+    rear_winch_rad: 3.146826
+    front_contraction_m: 0.0517228
+    rear_contraction_m: 0.0314683
+    objective: -6.934819422058803
+    grasp_area_m4: 0.0007008556766592971
     fov_m2:
-      front: 4.649520541175479e-09
-      rear: 6.895992866030579e-08
+      front: 4.659473036049011e-09
+      rear: 6.907787149811918e-08
     clearance_m:
       front: 0.001809
       rear: 0.001648
     fingertips_body_m:
       front:
-      - 0.147333
+      - 0.147426
       - 0.049
-      - -0.181825
+      - -0.181757
       rear:
-      - -0.097509
+      - -0.097511
       - 0.049
       - -0.198636
     optimiser:
-      iterations: 17
-      evaluations: 36
-      newton_iterations: 289
-      converged: true
+      iterations: 16
+      evaluations: 71
+      newton_iterations: 321
+      converged: false
   pre_grasp:
     front_winch_rad: 6.0
     rear_winch_rad: 3.160852
     front_contraction_m: 0.06
     rear_contraction_m: 0.0316085
-    objective: -8.621899352314292
-    grasp_area_m4: 0.0008717583353371628
+    objective: -8.621899352315815
+    grasp_area_m4: 0.0008717583353375718
     fov_m2:
-      rear: 9.568400105733519e-08
+      rear: 9.568400105990289e-08
     clearance_m:
-      front: -0.017729
+      front: -0.01762
       rear: 0.001609
     fingertips_body_m:
       front:
@@ -79,18 +79,18 @@ states:
     optimiser:
       iterations: 5
       evaluations: 8
-      newton_iterations: 60
+      newton_iterations: 69
       converged: true
 provenance:
   generated_by: softdrone fly gripper optimize
   method: 2-D plane-strain FEM, linear triangles, compressible Neo-Hookean, tendon
     as unilateral spring through via points; Newton statics; adjoint gradients; L-BFGS-B
     over winch angles
-  created_utc: '2026-12-13T00:17:47Z'
+  created_utc: '2026-12-13T00:21:30Z'
   config_path: sample_data/gripper.yaml
-  config_sha256: ad584967fca5b6bf30f8099f52c6d475cbb6400c005dca5fa4952aa935070f24
+  config_sha256: 88d92340244733ff3788d7e2f35aeea0c4a6bd8538c9de29f3c5f1ecca3f05a9
   mesh_nodes: 343
-  seconds: 3.068
+  seconds: 8.451
   clearance_note: 'clearance_m: smallest distance of the pair''s nodes outside its
     camera''s lower frustum face (> 0: outside)'
   config:
@@ -145,9 +145,9 @@ provenance:
         - 0.0
         - 0.0
         normal:
-        - -0.894739
+        - -0.894468
         - 0.0
-        - -0.446589
+        - -0.447132
       rear:
         point_m:
         - -0.08

@@ -17,6 +17,9 @@ import math
 
 import numpy as np
 
+from softdrone_core.camera import CameraMount
+from softdrone_core.errors import ConfigError
+
 from .cable import Cable
 from .config import GripperConfig, PairConfig
 from .fem import SoftBody
@@ -103,18 +106,19 @@ def tip_weights(mesh: TriMesh) -> np.ndarray:
     return w
 
 
-def lower_frustum_plane(position_m: tuple[float, float, float], yaw_deg: float, pitch_down_deg: float,
-                        lower_half_fov_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """Lower face of a camera frustum in the body frame (FLU): point p (the camera centre) and the
-    outward unit normal n, so that body points x with (p - x) . n > 0 lie on the frustum's side.
+def lower_frustum_plane(mount: CameraMount, lower_half_fov_deg: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Lower face of a camera's frustum in the body frame (FLU): point p (the camera centre) and
+    its outward unit normal n, so that body points x with (p - x) . n > 0 lie on the frustum's side.
 
-    The camera looks along body +x rotated by yaw about z, pitched down by ``pitch_down_deg``;
-    its lower image edge is ``lower_half_fov_deg`` below the optical axis (for a pinhole,
-    atan((height - cy) / fy))."""
-    a = math.radians(pitch_down_deg + lower_half_fov_deg)       # lower edge below the horizontal
-    yaw = math.radians(yaw_deg)
-    fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-    # the lower face contains the camera's lateral axis and the lower-edge ray fwd cos a - z sin a;
-    # its outward normal points away from the optical axis: -fwd sin a - z cos a
-    n = -math.sin(a) * fwd - math.cos(a) * np.array([0.0, 0.0, 1.0])
-    return np.asarray(position_m, dtype=float), n
+    The face holds the optical x axis and the ray through the lower image edge, at
+    tan = (height - cy) / fy below the axis for a pinhole mount (``mount.camera``); a mount
+    without intrinsics (the T265 fisheye) needs ``lower_half_fov_deg``."""
+    if lower_half_fov_deg is not None:
+        b = math.tan(math.radians(lower_half_fov_deg))
+    elif mount.camera is not None:
+        b = (mount.camera.height - 0.5 - mount.camera.cy) / mount.camera.fy
+    else:
+        raise ConfigError(f"camera '{mount.name}' has no intrinsics: give its lower half field of view")
+    n_cam = np.array([0.0, 1.0, -b]) / math.hypot(1.0, b)      # optical frame: +y is down the image
+    T = mount.T_body_camera
+    return np.asarray(T.t, dtype=float), T.R @ n_cam
