@@ -129,9 +129,12 @@ def flight_name(object_name: str, speed: float, trial: int) -> str:
     return f"{object_name}_{speed:.2f}mps_trial{trial:02d}"
 
 
-def _fly_one(args: tuple) -> tuple[str, bool, str]:
+def _worker_init() -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ["SOFTDRONE_PROGRESS"] = "0"
+
+
+def _fly_one(args: tuple) -> tuple[str, bool, str]:
     spec_d, obj, speed, seed, path = args
     try:
         res = run_sim(object_name=obj, speed=speed, mode=spec_d["mode"], target=spec_d["target"],
@@ -169,22 +172,7 @@ def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target
         raise FlightInputError("keypoints 'model' needs --model")
     spec = CampaignSpec(objects, speeds, int(trials), mode, target, keypoints, str(model) if model else None, int(seed))
     out = pathlib.Path(out)
-    meta_path = out / CAMPAIGN_FILE
-    if out.exists():
-        if meta_path.is_file():
-            old = yaml.safe_load(meta_path.read_text(encoding="utf-8")) or {}
-            if old != spec.as_dict() and not overwrite:
-                raise FlightInputError(f"{out}: a campaign with other parameters is there; pass --overwrite to "
-                                       f"replace it or another --out (there: {old})")
-        elif any(out.iterdir()) and not overwrite:
-            raise FlightInputError(f"{out}: exists and is not a campaign folder (pass --overwrite to use it)")
-        if overwrite and (not meta_path.is_file() or
-                          (yaml.safe_load(meta_path.read_text(encoding="utf-8")) or {}) != spec.as_dict()):
-            import shutil
-
-            shutil.rmtree(out / "flights", ignore_errors=True)
-    (out / "flights").mkdir(parents=True, exist_ok=True)
-    atomic_write_text(meta_path, yaml.safe_dump(spec.as_dict(), sort_keys=False))
+    _prepare_campaign_dir(out, spec, overwrite)
 
     todo, skipped = [], 0
     for obj, speed, s, name in spec.flights():
@@ -200,7 +188,7 @@ def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target
             if reason.startswith("error:"):
                 errors[path] = reason
     else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=_worker_init) as pool:
             futures = [pool.submit(_fly_one, a) for a in todo]
             for fut in track(as_completed(futures), "flights", total=len(futures)):
                 path, _, reason = fut.result()
@@ -208,6 +196,22 @@ def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target
                     errors[path] = reason
     result = summarise(out, spec, errors)
     return CampaignResult(result.out, result.table_md, result.successes, result.reasons, len(todo), skipped)
+
+
+def _prepare_campaign_dir(out: pathlib.Path, spec: CampaignSpec, overwrite: bool) -> None:
+    """Resume a campaign with the same parameters; anything else there needs ``overwrite``."""
+    import shutil
+
+    meta_path = out / CAMPAIGN_FILE
+    if out.exists() and any(out.iterdir()):
+        old = yaml.safe_load(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else None
+        if old != spec.as_dict():
+            if not overwrite:
+                what = "a campaign with other parameters" if old is not None else "something that is not a campaign"
+                raise FlightInputError(f"{out}: holds {what}; pass --overwrite to start over, or another --out")
+            shutil.rmtree(out / "flights", ignore_errors=True)
+    (out / "flights").mkdir(parents=True, exist_ok=True)
+    atomic_write_text(meta_path, yaml.safe_dump(spec.as_dict(), sort_keys=False))
 
 
 def summarise(out: pathlib.Path, spec: CampaignSpec, errors: dict[str, str] | None = None) -> CampaignResult:

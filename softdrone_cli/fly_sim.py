@@ -1,7 +1,66 @@
-"""CLI commands: fly_sim (thin: parse options, call the stage)."""
+"""CLI commands: fly sim, fly campaign (thin: parse options, call the stage)."""
+
+import pathlib
 
 import typer
+
+from .common import console, parse_floats, parse_list, print_outputs
 
 
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the group."""
+
+    @app.command("sim")
+    def sim(
+        out: pathlib.Path = typer.Option(..., "--out", help="Flight log folder to write (MCAP bag + flight.yaml)."),
+        object_name: str = typer.Option("medkit", "--object", help="Target: medkit, box, bottle or an object YAML."),
+        speed: float = typer.Option(0.5, "--speed", help="Grasp speed along the grasp axis (m/s)."),
+        mode: str = typer.Option("vision", "--mode", help="vision (VIO + camera + perception) or mocap."),
+        target: str = typer.Option("static", "--target", help="Target motion: static, linear or turntable."),
+        keypoints: str = typer.Option(None, "--keypoints", help="oracle or model (default: model with --model, else oracle)."),
+        model: pathlib.Path = typer.Option(None, "--model", help="Exported keypoint model (model.json or its run dir)."),
+        render: bool = typer.Option(None, "--render/--no-render", help="Render camera images (default: with --model)."),
+        config: pathlib.Path = typer.Option(None, "--config", help="YAML with mission:/sim: overrides."),
+        seed: int = typer.Option(0, "--seed", help="Random seed of the scene, noise and observation point."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing flight folder."),
+    ) -> None:
+        """Fly one simulated grasp mission; prints `success` or `failure: <reason>` (exit 1 on failure).
+
+        Example: softdrone fly sim --object medkit --speed 0.5 --mode vision --out flights/medkit_0.5
+        """
+        from fly.campaign import run_sim
+
+        kp = keypoints or ("model" if model is not None else "oracle")
+        res = run_sim(object_name=object_name, speed=speed, mode=mode, target=target, keypoints=kp, model=model,
+                      seed=seed, out=out, overwrite=overwrite, render=render, config=config)
+        console.print("success" if res.success else f"failure: {res.reason}", markup=False, highlight=False)
+        print_outputs("flight log", {"folder": res.log_dir})
+        if not res.success:
+            raise typer.Exit(1)
+
+    @app.command("campaign")
+    def campaign(
+        out: pathlib.Path = typer.Option(..., "--out", help="Campaign folder (flights/, table.md, summary.csv)."),
+        objects: str = typer.Option("medkit,box,bottle", "--objects", help="Comma-separated objects."),
+        speeds: str = typer.Option("0.5,1.25,2,3", "--speeds", help="Comma-separated grasp speeds (m/s)."),
+        trials: int = typer.Option(10, "--trials", help="Seeded trials per object and speed."),
+        mode: str = typer.Option("vision", "--mode", help="vision or mocap."),
+        target: str = typer.Option("static", "--target", help="static, linear or turntable."),
+        keypoints: str = typer.Option(None, "--keypoints", help="oracle or model (default: model with --model)."),
+        model: pathlib.Path = typer.Option(None, "--model", help="Exported keypoint model for --keypoints model."),
+        jobs: int = typer.Option(1, "--jobs", help="Flights in parallel (processes)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the first trial (trial k uses seed + k)."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Start over when the folder holds another campaign."),
+    ) -> None:
+        """Fly objects x speeds x trials simulated missions (resumable); prints the success table.
+
+        Example: softdrone fly campaign --objects medkit,box,bottle --speeds 0.5,1.25,2,3 --trials 10 --mode vision --jobs 2 --out campaign
+        """
+        from fly.campaign import run_campaign
+
+        kp = keypoints or ("model" if model is not None else "oracle")
+        res = run_campaign(parse_list(objects), parse_floats(speeds, what="--speeds"), trials=trials, mode=mode,
+                           target=target, keypoints=kp, model=model, jobs=jobs, out=out, seed=seed, overwrite=overwrite)
+        console.print(res.table_md, markup=False, highlight=False)
+        console.print(f"{res.flown_now} flights flown now, {res.skipped} already there", markup=False)
+        print_outputs("campaign", {"table": out / "table.md", "summary": out / "summary.csv", "flights": out / "flights"})

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from softdrone_core.flightlog import FlightLogWriter
+from softdrone_core.flightlog import FlightLogWriter, quat_wxyz_from_R
 from softdrone_core.transforms import SE3
 
 from ..interfaces import Setpoint, TargetEstimate, VehicleState
@@ -46,7 +46,7 @@ class MissionRecorder:
         if self._target_truth is not None:
             T = self._target_truth(t_s)
             if T is not None:
-                w.target_ground_truth(t_s, T.t, T.quat_wxyz())
+                w.target_ground_truth(t_s, T.t, quat_wxyz_from_R(T.R))
 
     def target(self, t_s: float, est: TargetEstimate | None) -> None:
         """Smoothed target estimate (thinned to the log rate)."""
@@ -58,7 +58,7 @@ class MissionRecorder:
         # perception's covariance is rotation-first (gtsam); ROS pose covariance is [x y z rx ry rz]
         if cov is not None and getattr(cov, "shape", None) == (6, 6):
             cov = cov[[3, 4, 5, 0, 1, 2]][:, [3, 4, 5, 0, 1, 2]]
-        self.writer.target_estimate(t_s, T.t, T.quat_wxyz(), est.v_world, est.omega_world, cov)
+        self.writer.target_estimate(t_s, T.t, quat_wxyz_from_R(T.R), est.v_world, est.omega_world, cov)
 
     def measurement(self, t_s: float, T_world_object: SE3, cov6_rot_first=None) -> None:
         if self.writer is None:
@@ -66,7 +66,7 @@ class MissionRecorder:
         cov = cov6_rot_first
         if cov is not None and getattr(cov, "shape", None) == (6, 6):
             cov = cov[[3, 4, 5, 0, 1, 2]][:, [3, 4, 5, 0, 1, 2]]
-        self.writer.target_measurement(t_s, T_world_object.t, T_world_object.quat_wxyz(), cov)
+        self.writer.target_measurement(t_s, T_world_object.t, quat_wxyz_from_R(T_world_object.R), cov)
 
     def gripper(self, t_s: float, state: str | None, winch_rad: tuple[float, float] | None) -> None:
         if self.writer is not None:

@@ -88,3 +88,11 @@ def test_reading_a_folder_that_is_not_a_flight_names_the_problem(tmp_path):
     (tmp_path / "x" / "flight.yaml").write_text("schema: other/2\n")
     with pytest.raises(fl.FlightLogError, match="expected 'softdrone.flight/1'"):
         fl.read_flight(tmp_path / "x")
+
+
+def test_fast_quaternion_matches_scipy_on_random_rotations():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        T = SE3.from_rotvec(rng.normal(0, 2.0, 3))
+        np.testing.assert_allclose(fl.quat_wxyz_from_R(T.R), T.quat_wxyz(), atol=1e-12)
+    np.testing.assert_allclose(fl.quat_wxyz_from_R(SE3.from_rpy(np.pi, 0, 0).R), [0, 1, 0, 0], atol=1e-12)
