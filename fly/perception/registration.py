@@ -82,8 +82,10 @@ def kabsch_rotation(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -
     """Rotation R minimising ``sum_k w_k ||b_k - R a_k||^2`` (vectors already centred or TIMs)."""
     H = (a if w is None else a * w[:, None]).T @ b          # sum w a b^T
     U, _, Vt = np.linalg.svd(H)
-    d = 1.0 if np.linalg.det(U) * np.linalg.det(Vt) > 0 else -1.0
-    return (Vt.T * np.array([1.0, 1.0, d])) @ U.T
+    R = Vt.T @ U.T
+    if np.linalg.det(R) < 0:       # reflection: flip the axis of the smallest singular value
+        R = (Vt.T * np.array([1.0, 1.0, -1.0])) @ U.T
+    return R
 
 
 def least_squares_pose(a: np.ndarray, b: np.ndarray) -> SE3:
@@ -97,8 +99,9 @@ def spread_off_line(p: np.ndarray) -> float:
     """RMS distance of points from their best-fit line (0 for collinear points)."""
     if len(p) < 3:
         return 0.0
-    s = np.linalg.svd(p - p.mean(axis=0), compute_uv=False)
-    return float(np.sqrt(np.sum(s[1:] ** 2) / len(p)))
+    q = p - p.mean(axis=0)
+    ev = np.linalg.eigvalsh(q.T @ q)          # ascending: the two smallest are off the line
+    return float(np.sqrt(max(ev[0] + ev[1], 0.0) / len(p)))
 
 
 # ---------------------------------------------------------------------------
@@ -211,24 +214,21 @@ def tls_translation(t_candidates: np.ndarray, bound: float) -> np.ndarray:
 
     The optimum is the mean of the candidates whose interval ``[t_i - c, t_i + c]``
     contains it; every such consensus set appears on a segment between sorted
-    interval endpoints, so all segments are scored at once.
+    interval endpoints, so all segments (of all three axes at once) are scored.
     """
-    t = np.asarray(t_candidates, dtype=float)
-    m = len(t)
-    out = np.empty(3)
+    x = np.asarray(t_candidates, dtype=float).T                              # (3, m)
+    m = x.shape[1]
     c2 = bound * bound
-    for k in range(3):
-        x = t[:, k]
-        ends = np.sort(np.concatenate([x - bound, x + bound]))
-        probes = 0.5 * (ends[:-1] + ends[1:]) if m > 1 else x
-        active = np.abs(probes[:, None] - x[None, :]) <= bound          # (P, m)
-        count = active.sum(axis=1)
-        means = (active * x).sum(axis=1) / np.maximum(count, 1)
-        d2 = (means[:, None] - x[None, :]) ** 2
-        cost = np.minimum(d2, c2).sum(axis=1)
-        cost[count == 0] = np.inf
-        out[k] = means[int(np.argmin(cost))]
-    return out
+    if m == 1:
+        return x[:, 0].copy()
+    ends = np.sort(np.concatenate([x - bound, x + bound], axis=1), axis=1)   # (3, 2m)
+    probes = 0.5 * (ends[:, :-1] + ends[:, 1:])                             # (3, P)
+    active = np.abs(probes[:, :, None] - x[:, None, :]) <= bound            # (3, P, m)
+    count = active.sum(axis=2)
+    means = (active * x[:, None, :]).sum(axis=2) / np.maximum(count, 1)
+    cost = np.minimum((means[:, :, None] - x[:, None, :]) ** 2, c2).sum(axis=2)
+    cost[count == 0] = np.inf
+    return means[np.arange(3), np.argmin(cost, axis=1)]
 
 
 def pose_covariance(a_inliers: np.ndarray, T: SE3, sigma_m: float) -> np.ndarray:
@@ -312,7 +312,10 @@ def register(a_obj: np.ndarray, b_cam: np.ndarray, config: RegistrationConfig | 
     # inliers the TIM-based pose can leave a true inlier just outside c, and the
     # TLS cost decides between the two.
     best: tuple[float, SE3, np.ndarray] | None = None
-    for T0 in (SE3(R, t), least_squares_pose(ac, bc)):
+    for start in ("tls", "clique_ls"):
+        if start == "clique_ls" and best is not None and best[2].all():
+            break                  # the TLS start kept the whole clique: the clique's LS pose is that result
+        T0 = SE3(R, t) if start == "tls" else least_squares_pose(ac, bc)
         T, inl = _refit(ac, bc, T0, c, cfg.min_inliers)
         if inl is None:
             continue

@@ -52,7 +52,9 @@ class SmootherConfig:
     max_consecutive_gated: int = 5           # then restart: the target moved, the filter did not follow
     reset_gap_s: float = 1.0                 # longer without measurements: restart
     max_age_s: float = 0.5                   # estimates older than this are not valid
-    relinearize_threshold: float = 0.01
+    relinearize_threshold: float = 0.1       # iSAM2 default: relinearise a variable whose update exceeds this
+    relinearize_skip: int = 10               # iSAM2 default (the original used 0 / 1, the batch solution;
+    #                                          same accuracy in the tests here at ~60 % of the CPU time)
 
     def __post_init__(self) -> None:
         for name in ("lag_s", "meas_sigma_t_m", "meas_sigma_r_rad", "transition_sigma_t_m", "transition_sigma_r_rad",
@@ -223,7 +225,7 @@ class TargetSmoother:
 
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(self.config.relinearize_threshold)
-        params.relinearizeSkip = 1
+        params.relinearizeSkip = self.config.relinearize_skip
         self._smoother = gtsam.IncrementalFixedLagSmoother(self.config.lag_s, params)
         X, V = gtsam.symbol("x", 0), gtsam.symbol("v", 0)
         graph = gtsam.NonlinearFactorGraph()
