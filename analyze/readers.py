@@ -200,14 +200,26 @@ def _quat(d: dict) -> np.ndarray | None:
     return None
 
 
+def _ned_topic(data: dict, topic: str) -> tuple[dict, np.ndarray | None, np.ndarray | None]:
+    """(dataset, NED positions, NED velocities) of a topic in either layout; positions None if absent/empty."""
+    d = data.get(topic)
+    if d is None or len(d.get("timestamp", ())) == 0:
+        return {}, None, None
+    return d, _vec(d, ("x", "y", "z"), "position"), _vec(d, ("vx", "vy", "vz"), "velocity")
+
+
 def quat_ned_frd_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
-    """PX4 attitude quaternions (FRD body in NED, wxyz; (N, 4)) -> FLU body in ENU, wxyz."""
+    """PX4 attitude quaternions (FRD body in NED, wxyz; (N, 4)) -> FLU body in ENU, wxyz (NaN rows stay NaN)."""
     from scipy.spatial.transform import Rotation
 
     q = np.asarray(q_wxyz, dtype=float).reshape(-1, 4)
-    R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
-    R_enu_flu = frames.R_NED_ENU @ R @ frames.R_FRD_FLU
-    return Rotation.from_matrix(R_enu_flu).as_quat()[:, [3, 0, 1, 2]]
+    out = np.full_like(q, np.nan)
+    ok = np.all(np.isfinite(q), axis=1) & (np.linalg.norm(q, axis=1) > 1e-6)
+    if ok.any():
+        R = Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]).as_matrix()
+        R_enu_flu = frames.R_NED_ENU @ R @ frames.R_FRD_FLU
+        out[ok] = Rotation.from_matrix(R_enu_flu).as_quat()[:, [3, 0, 1, 2]]
+    return out
 
 
 def yaw_ned_to_enu(yaw_ned_rad: np.ndarray) -> np.ndarray:
@@ -234,13 +246,9 @@ def read_ulog(path: pathlib.Path) -> LogData:
     att = data.get("vehicle_attitude")
     trajs: dict[str, Trajectory] = {}
     for name, topic in ULOG_POSE_TOPICS.items():
-        d = data.get(topic)
-        if d is None or len(d.get("timestamp", ())) == 0:
-            continue
-        p_ned = _vec(d, ("x", "y", "z"), "position")
+        d, p_ned, v_ned = _ned_topic(data, topic)
         if p_ned is None:
             continue
-        v_ned = _vec(d, ("vx", "vy", "vz"), "velocity")
         q = _quat(d)
         t = t_of(d)
         if q is None and att is not None and _quat(att) is not None:  # local_position has no attitude
@@ -249,12 +257,7 @@ def read_ulog(path: pathlib.Path) -> LogData:
         elif q is None and "heading" in d:
             h = np.asarray(d["heading"], dtype=float)
             q = np.column_stack([np.cos(h / 2), np.zeros_like(h), np.zeros_like(h), np.sin(h / 2)])
-        q_enu = quat_ned_frd_to_enu_flu(q) if q is not None and np.all(np.isfinite(q)) else None
-        if q is not None and q_enu is None:
-            ok = np.all(np.isfinite(q), axis=1)
-            q_enu = np.full_like(q, np.nan)
-            if ok.any():
-                q_enu[ok] = quat_ned_frd_to_enu_flu(q[ok])
+        q_enu = None if q is None else quat_ned_frd_to_enu_flu(q)
         trajs[name] = Trajectory.build(name, t, frames.ned_to_enu(p_ned), q_enu,
                                        None if v_ned is None else frames.ned_to_enu(v_ned))
     if "local_position" in trajs:
@@ -264,13 +267,9 @@ def read_ulog(path: pathlib.Path) -> LogData:
 
     setpoints = None
     for topic in ("trajectory_setpoint", "vehicle_local_position_setpoint"):
-        d = data.get(topic)
-        if d is None or len(d.get("timestamp", ())) == 0:
-            continue
-        p_ned = _vec(d, ("x", "y", "z"), "position")
+        d, p_ned, v_ned = _ned_topic(data, topic)
         if p_ned is None:
             continue
-        v_ned = _vec(d, ("vx", "vy", "vz"), "velocity")
         yaw = _field(d, "yaw")
         sp = Setpoints.build(t_of(d), frames.ned_to_enu(p_ned), None if v_ned is None else frames.ned_to_enu(v_ned),
                              None if yaw is None else yaw_ned_to_enu(yaw))

@@ -17,7 +17,7 @@ import numpy as np
 from softdrone_core import flightlog as fl
 from softdrone_core.transforms import SE3
 
-RATE_HZ = 50.0
+RATE_HZ = 25.0  # enough for the analyses; keeps the flight logs quick to write
 
 
 def grasp_axes(heading_rad: float) -> np.ndarray:
