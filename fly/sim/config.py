@@ -76,6 +76,14 @@ class EstimateConfig:
     vio_bias_sigma_m_s: float = 0.00122                     # calibrated: 2 cm after 9 s at 0.5 m/s (paper)
     vio_bias_sigma_per_speed: float = 0.00244               # calibrated: 7 cm after 9 s at 3 m/s (paper)
     attitude_noise_rad: float = 0.002                       # attitude estimate noise (both modes)
+    # latency of the estimate the controller and the mission see, i.e. what is left after the
+    # autopilot's delay compensation (ours): at speed v the vehicle runs v * latency ahead of it
+    mocap_latency_s: float = 0.005
+    vio_latency_s: float = 0.015
+
+    @property
+    def latency_s(self) -> float:
+        return self.mocap_latency_s if self.mode == "mocap" else self.vio_latency_s
 
 
 @dataclass(frozen=True)

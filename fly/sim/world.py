@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 
 import numpy as np
 
@@ -50,6 +51,8 @@ class SimWorld:
         self._cmd = (0.0, 0.0, 0.0, 0.0)
         self._est_p, self._est_v = tuple(self.body.p), (0.0, 0.0, 0.0)
         self._est_att = [0.0, 0.0, 0.0]
+        n_delay = int(round(self.cfg.estimate.latency_s / self.cfg.dt_s))
+        self._delay: deque = deque(maxlen=n_delay + 1)
         self._update_estimate(0.0)
         self._pace_origin: tuple[float, float] | None = None
         if airborne and not self.body.on_ground:
@@ -104,7 +107,9 @@ class SimWorld:
         self._update_estimate(dt)
 
     def _update_estimate(self, dt: float) -> None:
-        self._est_p, self._est_v, self._est_att = self.estimator.update(dt, self.body.p, self.body.v)
+        """New estimate sample; what is seen is the one ``latency_s`` old."""
+        self._delay.append(self.estimator.update(dt, self.body.p, self.body.v))
+        self._est_p, self._est_v, self._est_att = self._delay[0]
 
     def _estimated_R(self) -> tuple[float, ...]:
         a = self._est_att
@@ -155,7 +160,7 @@ class SimWorld:
 
     @property
     def estimate_error_m(self) -> np.ndarray:
-        """p_est - p_true (m, world)."""
+        """p_est - p_true (m, world): drift, noise and latency."""
         return np.array(self._est_p) - np.array(self.body.p)
 
     @property

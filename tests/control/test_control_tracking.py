@@ -2,7 +2,7 @@
 
 Documented tracking errors (defaults, motion capture, 500 Hz):
 hover |e| < 5 mm; 1 m step: overshoot < 10 %, within 2 cm after 3 s;
-1 m circle at 1 m/s: |e| < 1 cm over a lap once settled; 148 g payload: vertical error
+1 m circle at 1 m/s: |e| < 1 cm over a lap once settled (5 ms estimate latency included); 148 g payload: vertical error
 back under 2 cm within 3 s with adaptation, >= 2x the steady error without.
 """
 
@@ -59,11 +59,11 @@ def test_circle_of_one_metre_at_one_metre_per_second_is_tracked_within_1_cm():
     w.set_setpoint(Setpoint.hover(_circle(0.0).p_world))
     w.advance(3.0)
     errs = []
-    for k in range(1, 1301):  # the jump from hover to 1 m/s settles in ~6 s; then one full lap
+    for k in range(1, 1501):  # the jump from hover to 1 m/s settles in ~8 s; then one full lap
         t = 0.01 * k
         w.set_setpoint(_circle(t))
         w.advance(0.01)
-        if t > 6.5:
+        if t > 8.5:
             errs.append(np.linalg.norm(np.array(w.body.p) - _circle(t).p_world))
     assert max(errs) < 0.01
 

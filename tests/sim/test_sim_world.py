@@ -71,3 +71,15 @@ def test_planned_medkit_grasp_flown_in_the_simulator_is_within_the_bounds(speed)
     result = evaluate_grasp(closed, T_obj, obj, stayed_airborne=w.in_air and not w.body.contacts)
     assert result.success, result.reason
     assert np.abs(result.errors_m).max() < 0.03
+
+
+def test_estimate_latency_puts_the_estimate_behind_the_moving_vehicle():
+    cfg = SimConfig(estimate=EstimateConfig(mode="mocap", mocap_latency_s=0.02, mocap_position_noise_m=0.0,
+                                            mocap_velocity_noise_m_s=0.0, attitude_noise_rad=0.0))
+    w = SimWorld(cfg, np.random.default_rng(0), (0, 0, 1.0), airborne=True)
+    for k in range(300):  # 2 m/s along x
+        t = 0.01 * k
+        w.set_setpoint(VehicleSetpoint(t, [2.0 * t, 0.0, 1.0], [2.0, 0.0, 0.0]))
+        w.advance(0.01)
+    lag = -w.estimate_error_m[0]
+    assert lag == pytest.approx(2.0 * 0.02, rel=0.1)
