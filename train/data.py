@@ -180,7 +180,7 @@ def map_shape(input_size: tuple[int, int]) -> tuple[int, int]:
 
 
 class KeypointDataset:
-    """Map-style dataset (torch ``Dataset`` protocol): ``(image (3,H,W), cmap, paf, mask)`` float32 arrays.
+    """Map-style dataset (torch ``Dataset`` protocol): ``(image (3,H,W), cmap, paf, mask, index)``, float32 arrays.
 
     ``mask`` is (1, H/stride, W/stride): 0 over annotations without keypoints
     (trt_pose's unlabelled regions), 1 elsewhere.
@@ -266,7 +266,7 @@ class KeypointDataset:
         full[: mask.shape[0], : mask.shape[1]] = mask
         mask_map = cv2.resize(full, (mw, mh), interpolation=cv2.INTER_AREA)
         mask_map = (mask_map > 0.5).astype(np.float32)[None]
-        return normalize_image(img, self.mean, self.std), cmap, paf, mask_map
+        return normalize_image(img, self.mean, self.std), cmap, paf, mask_map, i
 
 
 def dataset_statistics(ds: KeypointDataset, max_images: int = 200) -> tuple[tuple[float, ...], tuple[float, ...]]:

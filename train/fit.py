@@ -34,7 +34,7 @@ from torch import nn
 from softdrone_core.config import dump_config, to_dict
 from softdrone_core.errors import OutputExistsError, TrainError, TrainInputError
 from softdrone_core.io import atomic_write_text
-from softdrone_core.keypoint_model import IMAGENET_MEAN, IMAGENET_STD
+from softdrone_core.keypoint_model import IMAGENET_MEAN, IMAGENET_STD, parse_cmap
 from softdrone_core.progress import ProgressBar
 
 from .checkpoint import BEST, CHECKPOINT_DIR, LAST, load_checkpoint, load_weights, save_checkpoint
@@ -44,7 +44,8 @@ from .model import STRIDE, build_model, load_pretrained
 from .targets import masked_mse
 
 log = logging.getLogger("softdrone.train")
-METRIC_FIELDS = ("epoch", "lr", "train_loss", "val_loss", "seconds", "images_per_s")
+METRIC_FIELDS = ("epoch", "lr", "train_loss", "val_loss", "val_detection_rate", "val_median_px", "val_pck",
+                 "seconds", "images_per_s")
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,7 @@ class FitResult:
     stopped_by_time: bool
     train_images_per_s: float
     seconds: float
+    final_val_metrics: dict     # val_detection_rate, val_median_px, val_pck of the last epoch (912x256 scale)
 
 
 # ---------------------------------------------------------------------------
@@ -146,7 +148,7 @@ def _read_metrics(path: pathlib.Path, upto_epoch: int) -> list[dict[str, Any]]:
 def _write_metrics(path: pathlib.Path, rows: list[dict[str, Any]]) -> None:
     lines = [",".join(METRIC_FIELDS)]
     for r in rows:
-        lines.append(",".join(f"{r[k]:.6g}" if k != "epoch" else str(int(r[k])) for k in METRIC_FIELDS))
+        lines.append(",".join(f"{r.get(k, float('nan')):.6g}" if k != "epoch" else str(int(r[k])) for k in METRIC_FIELDS))
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
@@ -205,27 +207,55 @@ def _loader(ds: KeypointDataset, cfg: TrainConfig, d: _Dist, shuffle: bool, devi
                       pin_memory=device.type == "cuda", persistent_workers=False, drop_last=False), sampler
 
 
-def _loss(model: nn.Module, batch, device: torch.device, amp: bool, channels_last: bool) -> tuple[torch.Tensor, int]:
-    x, cmap_t, paf_t, mask = (b.to(device, non_blocking=True) for b in batch)
+def _loss(model: nn.Module, batch, device: torch.device, amp: bool, channels_last: bool):
+    """(loss, batch size, predicted cmap)."""
+    x, cmap_t, paf_t, mask = (b.to(device, non_blocking=True) for b in batch[:4])
     if channels_last:
         x = x.contiguous(memory_format=torch.channels_last)
     with torch.autocast(device_type=device.type, dtype=torch.float16, enabled=amp):
         cmap, paf = model(x)
     loss = masked_mse(cmap.float(), cmap_t, mask) + masked_mse(paf.float(), paf_t, mask)  # trt_pose
-    return loss, int(x.shape[0])
+    return loss, int(x.shape[0]), cmap
 
 
-def _validate(model: nn.Module, loader, d: _Dist, device: torch.device, amp: bool, channels_last: bool) -> float:
+def _validate(model: nn.Module, loader, ds: KeypointDataset, cfg: TrainConfig, d: _Dist, device: torch.device,
+              amp: bool) -> dict[str, float]:
+    """Validation loss and keypoint metrics (as ``train eval``, at the reference scale, on network pixels)."""
+    ev = cfg.eval
+    scale = np.array(ev.reference_size, float) / np.array(ds.input_size, float)  # same crop: only the scale differs
     model.eval()
-    tot, n = 0.0, 0
+    tot, n, n_gt, n_hit, n_pck = 0.0, 0, 0, 0, 0
+    errors: list[float] = []
     with torch.no_grad():
         for batch in loader:
-            loss, b = _loss(model, batch, device, amp, channels_last)
+            loss, b, cmap = _loss(model, batch, device, amp, cfg.channels_last)
             tot += float(loss) * b
             n += b
-    tot, n = _all_reduce([tot, float(n)], d, device)
+            cm = cmap.float().cpu().numpy()
+            for k, i in enumerate(batch[4].tolist()):
+                gt = ds.keypoints_net(int(i))
+                if not len(gt):
+                    continue
+                gt = gt[int(np.argmax(np.isfinite(gt[..., 0]).sum(axis=1)))]
+                uv, _ = parse_cmap(cm[k], ev.cmap_threshold, ev.refine_window, STRIDE)
+                has_gt = np.isfinite(gt[:, 0])
+                hit = has_gt & np.isfinite(uv[:, 0])
+                e = np.linalg.norm((uv[hit] - gt[hit]) * scale, axis=1)
+                n_gt += int(has_gt.sum())
+                n_hit += int(hit.sum())
+                n_pck += int((e <= ev.pck_px).sum())
+                errors += e.tolist()
+    tot, n, n_gt, n_hit, n_pck = _all_reduce([tot, float(n), float(n_gt), float(n_hit), float(n_pck)], d, device)
+    if d.world > 1:
+        import torch.distributed as dist
+
+        parts: list = [None] * d.world
+        dist.all_gather_object(parts, errors)
+        errors = [e for p in parts for e in p]
     model.train()
-    return tot / max(n, 1.0)
+    return {"val_loss": tot / max(n, 1.0), "val_detection_rate": n_hit / n_gt if n_gt else float("nan"),
+            "val_median_px": float(np.median(errors)) if errors else float("nan"),
+            "val_pck": n_pck / n_gt if n_gt else float("nan")}
 
 
 def fit(dataset: str | pathlib.Path, out: str | pathlib.Path, cfg: TrainConfig, resume: bool = False,
@@ -295,8 +325,8 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
     if d.main:
         atomic_write_text(config_yaml, dump_config(cfg))
     if not ckpt:
-        v0 = _validate(net, val_loader, d, device, amp, cfg.channels_last)
-        rows.append({"epoch": 0, "lr": cfg.lr, "train_loss": float("nan"), "val_loss": v0, "seconds": 0.0, "images_per_s": 0.0})
+        v0 = _validate(net, val_loader, val_ds, cfg, d, device, amp)
+        rows.append({"epoch": 0, "lr": cfg.lr, "train_loss": float("nan"), **v0, "seconds": 0.0, "images_per_s": 0.0})
     state_common = {
         "architecture": cfg.model.architecture, "cmap_channels": len(names), "paf_channels": 2 * len(skeleton),
         "upsample_channels": cfg.model.upsample_channels, "input_size": list(cfg.model.input_size),
@@ -315,7 +345,7 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
         loss_sum, seen = 0.0, 0
         with ProgressBar(f"epoch {epoch}/{cfg.epochs}", total=len(train_loader)) if (progress and d.main) else _NoBar() as bar:
             for batch in train_loader:
-                loss, b = _loss(net, batch, device, amp, cfg.channels_last)
+                loss, b, _ = _loss(net, batch, device, amp, cfg.channels_last)
                 if not torch.isfinite(loss):
                     raise TrainError(f"epoch {epoch}: loss is {float(loss)} (diverged; lower lr or check the data)")
                 opt.zero_grad(set_to_none=True)
@@ -334,8 +364,9 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
         tl, n = _all_reduce([loss_sum, float(seen)], d, device)
         images_total += int(n)
         train_seconds += dt
-        v = _validate(net, val_loader, d, device, amp, cfg.channels_last)
-        rows.append({"epoch": epoch, "lr": opt.param_groups[0]["lr"], "train_loss": tl / max(n, 1.0), "val_loss": v,
+        vm = _validate(net, val_loader, val_ds, cfg, d, device, amp)
+        v = vm["val_loss"]
+        rows.append({"epoch": epoch, "lr": opt.param_groups[0]["lr"], "train_loss": tl / max(n, 1.0), **vm,
                      "seconds": dt, "images_per_s": n / max(dt, 1e-9)})
         if d.main:
             state = {**state_common, "model": model.state_dict(), "optimizer": opt.state_dict(),
@@ -348,8 +379,9 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
             if epoch % cfg.checkpoint_every == 0:
                 shutil.copyfile(ck / LAST, ck / f"epoch_{epoch:03d}.pt")
             _write_metrics(metrics_csv, rows)
-            log.info("epoch %d/%d: train loss %.4g, val loss %.4g, %.1f img/s", epoch, cfg.epochs,
-                     rows[-1]["train_loss"], v, rows[-1]["images_per_s"])
+            log.info("epoch %d/%d: train loss %.4g, val loss %.4g, val median %.1f px, detection rate %.2f, %.1f img/s",
+                     epoch, cfg.epochs, rows[-1]["train_loss"], v, vm["val_median_px"], vm["val_detection_rate"],
+                     rows[-1]["images_per_s"])
         best = min(best, v)
         if stopped_by_time:
             log.info("time budget reached after %d epoch(s)", epoch)
@@ -367,6 +399,7 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
         initial_val_loss=float(rows[0]["val_loss"]) if rows else float("nan"), best_val_loss=best,
         final_val_loss=float(rows[-1]["val_loss"]) if rows else float("nan"), stopped_by_time=stopped_by_time,
         train_images_per_s=images_total / max(train_seconds, 1e-9), seconds=time.monotonic() - t_start,
+        final_val_metrics={k: float(rows[-1][k]) for k in ("val_detection_rate", "val_median_px", "val_pck")} if rows else {},
     )
 
 

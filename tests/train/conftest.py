@@ -40,3 +40,9 @@ def tiny_run(tmp_path_factory, blob_dataset) -> pathlib.Path:
     out = tmp_path_factory.mktemp("runs") / "tiny"
     run_fit(blob_dataset, out, progress=False, **TINY)
     return out
+
+
+@pytest.fixture
+def tiny():
+    """Options of a tiny run (for run_fit)."""
+    return dict(TINY)

@@ -84,7 +84,8 @@ def test_augmentation_is_reproducible_per_epoch_and_keypoints_leaving_the_image_
 
 def test_item_tensors_have_network_and_map_shapes(blob_dataset):
     train, _ = load_dataset(blob_dataset)
-    x, cmap, paf, mask = _dataset(train)[0]
+    x, cmap, paf, mask, index = _dataset(train)[0]
+    assert index == 0
     assert x.shape == (3, 64, 128) and x.dtype == np.float32
     assert cmap.shape == (3, 16, 32) and paf.shape == (4, 16, 32) and mask.shape == (1, 16, 32)
     assert abs(x.mean()) < 3
