@@ -188,7 +188,7 @@ class RenderedFrame:
 class _Part:
     label: int
     T_local_world: SE3
-    albedo: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (p_local, n_local, mask) -> (N, 3)
+    albedo: Callable[[np.ndarray, np.ndarray, object], np.ndarray]  # (p_local, n_local, unused) -> (N, 3)
 
 
 def _cylinder_mesh(diameter: float, height: float, segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
@@ -266,7 +266,7 @@ class Renderer:
 
     def _board_albedo(self, p: np.ndarray, n: np.ndarray, m: np.ndarray) -> np.ndarray:
         b = self.scene.board
-        alb = board_albedo(p[:, :2], self._footprint[m], b.cols, b.rows, b.square_m, np.float32(b.paper_white))
+        alb = board_albedo(p[:, :2], self._footprint, b.cols, b.rows, b.square_m, np.float32(b.paper_white))
         side = n[:, 2] > -0.9  # edges and back of the slab: plain white
         alb[side] = 0.8
         return alb
@@ -366,7 +366,7 @@ class Renderer:
         img = img * _vignette(camera, light.vignetting)[..., None]
         if noise:
             # sensor noise: shot (~sqrt of signal) + read noise, in [0, 1] display units
-            img = img + rng.normal(0.0, 1.0, img.shape).astype(np.float32) * (0.004 + 0.012 * np.sqrt(np.clip(img, 0, 1)))
+            img = img + rng.standard_normal(img.shape, dtype=np.float32) * (0.004 + 0.012 * np.sqrt(np.clip(img, 0, 1)))
         rgb = np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
         depth_true = z.reshape(H, W)
         depth_mm = depth_to_mm(depth_true, camera, self.scene.depth_noise if noise else None, rng)
@@ -376,90 +376,106 @@ class Renderer:
 
     def _shade(self, camera: PinholeCamera, T_world_cam: SE3, T_world_object: SE3, light: Lighting
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Linear-ish colour (H*W, 3) float32, optical z (H*W,) with NaN misses, labels (H*W,)."""
+        """Colour (H*W, 3) float32 in [0, 1] display units, optical z (H*W,) with NaN misses, labels (H*W,).
+
+        Only pixels that hit something are shaded (compact arrays); parts are
+        grouped by geometry id so every material sees just its own pixels.
+        """
         d_cam, du_cam, dv_cam = self._rays_cam(camera)
         R = T_world_cam.R.astype(np.float32)
         o = T_world_cam.t.astype(np.float32)
         d_w = d_cam @ R.T
         res = self._cast(self._static, o, d_w)
-        t = res["t_hit"].astype(np.float32)
-        gid = res["geometry_ids"].astype(np.int64)
-        n_w = res["primitive_normals"].astype(np.float32)
+        t = res["t_hit"]
+        gid = res["geometry_ids"]
+        T_ow = T_world_object.inverse()
         obj_hit = np.zeros(len(t), bool)
         if self._object is not None:
-            T_ow = T_world_object.inverse()
-            Ro = T_ow.R.astype(np.float32)
-            ro = self._cast(self._object, (T_ow @ o.astype(float)).astype(np.float32), d_w @ Ro.T)
-            t_o = ro["t_hit"].astype(np.float32)
+            ro = self._cast(self._object, (T_ow @ o.astype(float)).astype(np.float32), d_w @ T_ow.R.T.astype(np.float32))
+            t_o = ro["t_hit"]
             obj_hit = t_o < t
             t = np.where(obj_hit, t_o, t)
-            n_obj = ro["primitive_normals"][obj_hit].astype(np.float32)
-        hit = np.isfinite(t)
-        p_w = o[None, :] + t[:, None] * d_w
-        albedo = np.empty((len(t), 3), np.float32)
-        albedo[:] = np.asarray(self.scene.background_rgb, np.float32)
-        labels = np.zeros(len(t), np.uint8)
-        normals = np.zeros((len(t), 3), np.float32)
-        static_hit = hit & ~obj_hit
-        # board footprint (ray differentials, Igehy 1999) for the analytic checker filter
-        if self.scene.board is not None:
-            self._footprint = self._board_footprint(d_w, du_cam @ R.T, dv_cam @ R.T, t)
-        for g, part in self._parts.items():
-            m = static_hit & (gid == g)
-            if not np.any(m):
+        idx = np.flatnonzero(np.isfinite(t))
+        th, dh = t[idx], d_w[idx]
+        p_w = o[None, :] + th[:, None] * dh
+        n = len(idx)
+        albedo = np.empty((n, 3), np.float32)
+        normals = np.empty((n, 3), np.float32)
+        lab = np.zeros(n, np.uint8)
+        is_obj = obj_hit[idx]
+        # static parts, grouped by geometry id
+        s_idx = np.flatnonzero(~is_obj)
+        g = gid[idx[s_idx]]
+        order = np.argsort(g, kind="stable")
+        s_idx, g = s_idx[order], g[order]
+        ids, starts = np.unique(g, return_index=True)
+        n_static = res["primitive_normals"]
+        for gi, a0, a1 in zip(ids, starts, list(starts[1:]) + [len(g)]):
+            part = self._parts.get(int(gi))
+            if part is None:
                 continue
+            k = s_idx[a0:a1]
             Tl = part.T_local_world
-            p_l = (p_w[m].astype(float) @ Tl.R.T + Tl.t).astype(np.float32)
-            n_l = n_w[m] @ Tl.R.T.astype(np.float32)
-            albedo[m] = part.albedo(p_l, n_l, m)
-            labels[m] = part.label
-            normals[m] = n_w[m]
-        if np.any(obj_hit):
-            p_o = (T_ow @ p_w[obj_hit].astype(float)).astype(np.float32)
+            p_l = (p_w[k].astype(float) @ Tl.R.T + Tl.t).astype(np.float32)
+            n_w = n_static[idx[k]]
+            n_l = n_w @ Tl.R.T.astype(np.float32)
+            if part.label == LABEL_BOARD:
+                self._footprint = self._board_footprint(dh[k], du_cam[idx[k]] @ R.T, dv_cam[idx[k]] @ R.T, th[k])
+            albedo[k] = part.albedo(p_l, n_l, None)
+            lab[k] = part.label
+            normals[k] = n_w
+        o_idx = np.flatnonzero(is_obj)
+        if len(o_idx):
+            p_o = (T_ow @ p_w[o_idx].astype(float)).astype(np.float32)
+            n_obj = ro["primitive_normals"][idx[o_idx]]
             if self.scene.obj.shape == "cylinder":
                 n_obj = _smooth_cylinder_normals(self.scene.obj, p_o, n_obj)
-            albedo[obj_hit] = self._object_albedo(p_o, n_obj)
-            labels[obj_hit] = LABEL_OBJECT
-            normals[obj_hit] = n_obj @ T_world_object.R.T.astype(np.float32)
+            albedo[o_idx] = self._object_albedo(p_o, n_obj)
+            lab[o_idx] = LABEL_OBJECT
+            normals[o_idx] = n_obj @ T_world_object.R.T.astype(np.float32)
         # shading: ambient + Lambert directional + Blinn-Phong highlight, optional hard shadows
         L = -np.asarray(light.direction_world, np.float32)
         L /= np.linalg.norm(L)
-        flip = np.sum(normals * d_w, axis=1) > 0  # normals facing away from the camera (back faces)
+        flip = np.einsum("ij,ij->i", normals, dh) > 0  # back faces: shade the side the camera sees
         normals[flip] = -normals[flip]
         ndl = np.clip(normals @ L, 0.0, None)
-        lit = hit & (ndl > 0)
-        if light.shadows and np.any(lit):
-            idx = np.flatnonzero(lit)
-            ps = p_w[idx] + 1e-3 * normals[idx]
-            dirs = np.broadcast_to(L, ps.shape)
-            sh = self._occluded(self._static, ps, dirs)
-            if self._object is not None:
-                T_ow = T_world_object.inverse()
-                sh |= self._occluded(self._object, (ps.astype(float) @ T_ow.R.T + T_ow.t).astype(np.float32),
-                                     np.broadcast_to(T_ow.rotate(L).astype(np.float32), ps.shape))
-            ndl[idx[sh]] = 0.0
-        view = -d_w / np.linalg.norm(d_w, axis=1, keepdims=True)
-        h = view + L[None, :]
-        h /= np.linalg.norm(h, axis=1, keepdims=True)
-        spec = light.specular * np.clip(np.sum(normals * h, axis=1), 0, 1) ** 32 * (ndl > 0)
+        if light.shadows:
+            lit = np.flatnonzero(ndl > 0)
+            if len(lit):
+                ps = p_w[lit] + 1e-3 * normals[lit]
+                sh = self._occluded(self._static, ps, np.broadcast_to(L, ps.shape))
+                if self._object is not None:
+                    sh |= self._occluded(self._object, (ps.astype(float) @ T_ow.R.T + T_ow.t).astype(np.float32),
+                                         np.broadcast_to(T_ow.rotate(L).astype(np.float32), ps.shape))
+                ndl[lit[sh]] = 0.0
         shade = light.ambient + light.intensity * ndl
-        gain = np.asarray(light.color_gain, np.float32) * light.exposure
-        rgb = np.where(hit[:, None], (albedo * shade[:, None] + spec[:, None]) * gain, albedo * gain)
-        z = np.where(hit, t, np.nan).astype(np.float32)  # ray z component is 1, so t is the optical depth
-        return rgb.astype(np.float32), z, labels
+        gain = np.asarray(light.color_gain, np.float32) * np.float32(light.exposure)
+        rgb = np.empty((len(t), 3), np.float32)
+        rgb[:] = np.asarray(self.scene.background_rgb, np.float32) * gain
+        col = albedo * shade[:, None]
+        if light.specular > 0:
+            h = L[None, :] - dh / np.linalg.norm(dh, axis=1, keepdims=True)
+            h /= np.linalg.norm(h, axis=1, keepdims=True)
+            spec = light.specular * np.clip(np.einsum("ij,ij->i", normals, h), 0, 1) ** 32 * (ndl > 0)
+            col += spec[:, None]
+        rgb[idx] = col * gain
+        z = np.full(len(t), np.nan, np.float32)
+        z[idx] = th  # ray z component is 1 in the optical frame, so t is the optical depth
+        labels = np.zeros(len(t), np.uint8)
+        labels[idx] = lab
+        return rgb, z, labels
 
     def _board_footprint(self, d_w: np.ndarray, du_w: np.ndarray, dv_w: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Per-pixel footprint (N, 2) on the board plane in board x/y (m), via ray differentials."""
+        """Per-pixel footprint (N, 2) on the board plane in board x/y (m), via ray differentials (Igehy 1999)."""
         b = self.scene.board
         n = b.T_world_board.R[:, 2].astype(np.float32)
         Rbw = b.T_world_board.R.T.astype(np.float32)
         nd = d_w @ n
-        nd = np.where(np.abs(nd) < 1e-6, 1e-6, nd)
-        tt = np.where(np.isfinite(t), t, 0.0)
+        nd = np.where(np.abs(nd) < 1e-6, np.float32(1e-6), nd)
         out = np.zeros((len(t), 2), np.float32)
         for dd in (du_w, dv_w):
-            dt = -tt * (dd @ n) / nd
-            dp = tt[:, None] * dd + dt[:, None] * d_w
+            dt = -t * (dd @ n) / nd
+            dp = t[:, None] * dd + dt[:, None] * d_w
             out += np.abs(dp @ Rbw.T)[:, :2]
         return out
 
@@ -512,9 +528,9 @@ def depth_to_mm(depth_true_m: np.ndarray, camera: PinholeCamera, model: DepthNoi
             import cv2
 
             grown = cv2.dilate(edge.astype(np.uint8), np.ones((2 * model.edge_hole_px + 1,) * 2, np.uint8)).astype(bool)
-            edge |= grown & (rng.random(z.shape) < 0.5)
+            edge |= grown & (rng.random(z.shape, dtype=np.float32) < 0.5)
         valid &= ~edge
-        valid &= rng.random(z.shape) >= model.dropout_prob
+        valid &= rng.random(z.shape, dtype=np.float32) >= model.dropout_prob
         zz = zz + _unit_noise(rng, z.shape, model.corr_px) * (model.sigma_k_per_m * zz * zz)
     mm = np.clip(np.rint(zz * 1000.0), 0, 65535).astype(np.uint16)
     mm[~valid] = 0
@@ -523,7 +539,7 @@ def depth_to_mm(depth_true_m: np.ndarray, camera: PinholeCamera, model: DepthNoi
 
 def _unit_noise(rng: np.random.Generator, shape: tuple[int, int], corr_px: float) -> np.ndarray:
     """Zero-mean, unit-variance Gaussian noise, spatially correlated by a Gaussian of ``corr_px``."""
-    w = rng.normal(0.0, 1.0, shape).astype(np.float32)
+    w = rng.standard_normal(shape, dtype=np.float32)
     if corr_px <= 0:
         return w
     import cv2
