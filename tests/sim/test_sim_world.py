@@ -83,3 +83,14 @@ def test_estimate_latency_puts_the_estimate_behind_the_moving_vehicle():
         w.advance(0.01)
     lag = -w.estimate_error_m[0]
     assert lag == pytest.approx(2.0 * 0.02, rel=0.1)
+
+
+def test_paced_mode_does_not_run_ahead_of_the_wall_clock():
+    import time
+
+    w = SimWorld(SimConfig(), np.random.default_rng(0), (0, 0, 1.0), airborne=True)
+    w.advance(0.02, paced=True)  # sets the pacing origin
+    t0 = time.monotonic()
+    for _ in range(10):
+        w.advance(0.02, paced=True)
+    assert time.monotonic() - t0 >= 0.2 - 0.02  # lockstep would take a few ms
