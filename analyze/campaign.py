@@ -2,7 +2,7 @@
 
 A campaign is a folder of flight folders (``softdrone fly campaign``); any input may also be
 a single flight folder. Each flight's ``flight.yaml`` gives ``object``, ``speed_m_s``, ``mode``
-(``mocap`` / ``vio``), optional ``target_motion`` and the ``outcome`` (``success`` counts).
+(e.g. ``vision`` / ``oracle`` / ``px4``), the target motion (``target``: ``static``, ``turntable``, ``linear``) and the ``outcome`` (``success`` counts).
 """
 
 from __future__ import annotations
@@ -44,10 +44,10 @@ def flight_key(meta: dict) -> tuple[str, float, str]:
     except (TypeError, ValueError):
         speed_f = float("nan")
     mode = str(meta.get("mode", "unknown"))
-    motion = meta.get("target_motion")
+    motion = meta.get("target_motion", meta.get("target"))  # fly sim writes target: static | turntable | linear
     if isinstance(motion, dict):
         motion = motion.get("kind") or motion.get("type")
-    if motion and str(motion) not in ("static", "none", "None"):
+    if isinstance(motion, str) and motion not in ("static", "none", "None", ""):
         mode = f"{mode}/{motion}"
     return obj, round(speed_f, 3), mode
 

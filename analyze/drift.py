@@ -91,6 +91,7 @@ def compute_drift(ref: Trajectory, est: Trajectory, t_grasp_s: float, R_world_gr
     (errors then in world axes). ``window_s=None`` uses the whole overlap up to ``t_grasp_s``.
     """
     from evo.core import metrics, sync
+    from evo.core.geometry import GeometryException
 
     if window_s is not None and not (np.isfinite(window_s) and window_s > 0):
         raise AnalyzeInputError(f"drift window: expected a positive number of seconds or 'all', got {window_s}")
@@ -119,7 +120,11 @@ def compute_drift(ref: Trajectory, est: Trajectory, t_grasp_s: float, R_world_gr
     if ref_a.num_poses < 3:
         raise AnalyzeInputError(f"drift: only {ref_a.num_poses} poses associated within {max_diff_s} s in the window "
                                 "(need at least 3 for an SE(3) alignment)")
-    r, t, _s = est_a.align(ref_a, correct_scale=False)
+    try:
+        r, t, _s = est_a.align(ref_a, correct_scale=False)
+    except GeometryException:
+        raise AnalyzeInputError("drift: the poses in the window lie on a line or a point, so the SE(3) alignment "
+                                "is not defined; use a longer --window") from None
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = r, t
     ape = metrics.APE(metrics.PoseRelation.translation_part)

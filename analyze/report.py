@@ -169,6 +169,8 @@ def _cm(x: float) -> str:
 
 
 def _pm(row: dict, axis: str) -> str:
+    if row["n"] < 2:  # one flight: no spread to show
+        return _cm(row["mean_m"][axis])
     return f"{_cm(row['mean_m'][axis])} ± {_cm(row['std_m'][axis])}"
 
 

@@ -1,7 +1,7 @@
 """Synthetic flights with known errors, written with softdrone_core.flightlog's writer.
 
-Straight approach at constant speed and height along heading ``heading_rad``; the grasp at
-``t_grasp_s``. Known terms (grasp frame = longitudinal, lateral, vertical):
+Approach at constant speed and height along heading ``heading_rad`` with a small lateral weave
+(at rest at the grasp); the grasp at ``t_grasp_s``. Known terms (grasp frame = longitudinal, lateral, vertical):
 
 * tracking: estimate = setpoint + ``tracking_grasp_m`` (constant);
 * drift: estimate = truth + d(t), d vertical, quadratic in time with zero mean and no linear
@@ -17,6 +17,7 @@ import numpy as np
 from softdrone_core import flightlog as fl
 from softdrone_core.transforms import SE3
 
+WEAVE_M = 0.3  # lateral weave amplitude of the approach
 RATE_HZ = 25.0  # enough for the analyses; keeps the flight logs quick to write
 
 
@@ -51,8 +52,12 @@ def write_flight(path, *, speed_m_s=2.0, heading_rad=0.5, t_grasp_s=11.0, curvat
     d_world = R_wg[:, 0]
     t = np.round(np.arange(0.0, t_grasp_s + 3.0, 1.0 / RATE_HZ), 6)
     z0 = np.array([1.0, -2.0, 1.2])
-    sp = z0 + np.outer(speed_m_s * (t - t_grasp_s), d_world)
-    v = np.tile(speed_m_s * d_world, (len(t), 1))
+    # a lateral weave, odd about the window's middle (orthogonal to the drift profile) and at rest at the
+    # grasp: keeps the path planar, so the SE(3) alignment is well posed (a straight line is degenerate)
+    t_mid = t_grasp_s - 4.5
+    w = np.pi / 9.0
+    sp = z0 + np.outer(speed_m_s * (t - t_grasp_s), d_world) + np.outer(WEAVE_M * np.sin(w * (t - t_mid)), R_wg[:, 1])
+    v = speed_m_s * d_world + np.outer(WEAVE_M * w * np.cos(w * (t - t_mid)), R_wg[:, 1])
     est = sp + R_wg @ np.asarray(tracking_grasp_m, dtype=float)
     drift = np.zeros((len(t), 3))
     drift[:, 2] = drift_profile(t, t_grasp_s, curvature)

@@ -115,3 +115,10 @@ def test_drift_window_outside_the_data_and_bad_window_are_clear():
         compute_drift(ref, est, -20.0)
     with pytest.raises(AnalyzeInputError, match="positive number of seconds"):
         compute_drift(ref, est, 4.0, window_s=-1.0)
+
+
+def test_drift_on_a_straight_line_says_the_alignment_is_undefined():
+    t = np.arange(0, 5, 0.1)
+    line = Trajectory.build("ref", t, np.column_stack([t, 2 * t, np.zeros_like(t)]))
+    with pytest.raises(AnalyzeInputError, match="lie on a line or a point"):
+        compute_drift(line, line, 5.0, window_s=None)
