@@ -10,17 +10,19 @@ leaves a :class:`~fly.perception.types.MeasurementRecord` in :attr:`last_record`
 
 from __future__ import annotations
 
+import pathlib
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
-from softdrone_core.objects import ObjectModel
+from softdrone_core.objects import ObjectModel, load_object
 from softdrone_core.transforms import SE3
 
 from .backproject import backproject_keypoints
 from .global_pose import world_object_pose
-from .keypoint_sources import KeypointSource
+from .keypoint_sources import KeypointSource, ModelSource, ModelSourceConfig, OracleConfig, OracleKeypointSource
 from .registration import RegistrationConfig, register
 from .smoother import SmootherConfig, TargetSmoother
 from .types import CameraFrame, Keypoints, MeasurementRecord, TargetEstimate
@@ -103,3 +105,17 @@ class TargetEstimator:
     def predict(self, t_s: float) -> TargetEstimate | None:
         """The estimate extrapolated to ``t_s`` under constant body twist; None before the first measurement."""
         return self.smoother.estimate(t_s)
+
+
+def make_estimator(object_model: ObjectModel | str, T_body_camera: SE3 | None = None, *,
+                   model: str | None = None, backend: str = "onnxruntime",
+                   T_world_object_fn: Callable[[float], SE3] | None = None,
+                   oracle: OracleConfig | None = None, config: EstimatorConfig | None = None) -> TargetEstimator:
+    """A ``TargetEstimator`` with the trained model (``model``: model.json or run dir) or, without
+    one, the oracle fed by the true object pose (``T_world_object_fn(t_s)`` or ``CameraFrame.truth``)."""
+    obj = load_object(object_model) if isinstance(object_model, str) else object_model
+    if model is not None:
+        source: KeypointSource = ModelSource(obj, ModelSourceConfig(pathlib.Path(model), backend=backend))
+    else:
+        source = OracleKeypointSource(obj, oracle or OracleConfig(), T_world_object_fn=T_world_object_fn)
+    return TargetEstimator(obj, source, T_body_camera, config)

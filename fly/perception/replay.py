@@ -9,7 +9,8 @@ renderer's sidecar (``truth.json``, schema ``softdrone.synth/1``:
 ``T_world_object`` and per-frame ``T_world_cam``).
 
 Outputs in ``OUT``: ``estimates.csv`` (one row per colour frame: measurement,
-smoothed estimate, status, timings), ``errors.csv`` + the error-vs-distance
+smoothed estimate, status - the estimator's, or ``no_pose`` where odometry does not
+cover the frame - and timings), ``errors.csv`` + the error-vs-distance
 table in ``summary.json`` when there is ground truth (the paper's Fig. 3E-F),
 ``overlays/*.png`` (detected keypoints, the CAD keypoints reprojected with the
 measured and the smoothed pose), ``summary.json`` (rate, counts, resolved options).
@@ -339,6 +340,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                     T_wb = track_.at(stamp_ns)
                 if T_wb is None:     # no odometry at this stamp: never guess a pose
                     no_pose += 1
+                    w.writerow(_row(stamp_ns, t_s, MeasurementRecord(t_s, "no_pose", 0, 0, 0), None, 0.0))
                     n += 1
                     continue
                 frame = CameraFrame(t_s, camera, rgb, depth_m)

@@ -84,3 +84,12 @@ def test_depth_image_wins_over_oracle_depths_unless_disabled():
                           EstimatorConfig(use_depth_image=False))
     est.update(CameraFrame(0.0, CAM, depth_m=np.full((480, 640), 2.7)), _body_pose(0.0, constant_velocity_target))
     assert est.last_record.status == "reset"
+
+
+def test_make_estimator_builds_the_oracle_without_a_model():
+    from fly.perception.estimator import make_estimator
+
+    est = make_estimator("medkit", T_BODY_CAMERA, T_world_object_fn=constant_velocity_target,
+                         oracle=OracleConfig(pixel_sigma_px=0.0, depth_sigma_m=0.0))
+    e = est.update(CameraFrame(0.0, CAM), _body_pose(0.0, constant_velocity_target))
+    assert np.linalg.norm(e.T_world_object.t - constant_velocity_target(0.0).t) < 1e-6
