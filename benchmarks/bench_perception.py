@@ -1,6 +1,6 @@
 """Perception benchmarks: robust registration vs peers, and smoother update latency.
 
-Run: ``.venv/bin/python benchmarks/bench_perception.py [--trials 200] [--skip-gtsam]``
+Run: ``.venv/bin/python benchmarks/bench_perception.py [--trials 200] [--gtsam-trials 40]``
 
 1. Registration on issue 6's synthetic problems (CAD keypoints in a 30x20x10 cm
    box, object 1-2 m away, inlier noise 3 mm clipped at 10 mm, outliers uniform
@@ -93,11 +93,13 @@ def gtsam_gnc(a: np.ndarray, b: np.ndarray) -> SE3 | None:
     return SE3.from_gtsam(result.atPose3(X)).inverse()
 
 
-def bench_registration(trials: int, with_gtsam: bool) -> None:
+def bench_registration(trials: int, gtsam_trials: int) -> None:
+    with_gtsam = gtsam_trials > 0
     methods = ["oracle", "ours", "o3d_ransac", "o3d_ransac+ls"] + (["gtsam_gnc_tls"] if with_gtsam else [])
     times: dict[tuple[str, int], list[float]] = {}
     cpu: dict[tuple[str, int], list[float]] = {}
-    print(f"\n## Registration, {trials} trials per cell (success %, median rot deg / pos mm)")
+    print(f"\n## Registration, {trials} trials per cell ({min(gtsam_trials, trials)} for gtsam GNC), "
+          "success % and median rot deg / pos mm")
     print(f"{'N':>3} {'out%':>4} " + " ".join(f"{m:>24}" for m in methods))
     worst_gap = 0.0
     for n in (7, 10, 20):
@@ -107,9 +109,11 @@ def bench_registration(trials: int, with_gtsam: bool) -> None:
             rng = np.random.default_rng(2026 + 1000 * n + int(round(ratio * 100)))
             succ = {m: 0 for m in methods}
             errs: dict[str, list] = {m: [] for m in methods}
-            for _ in range(trials):
+            for trial in range(trials):
                 p = make_problem(n, ratio, rng)
                 for m in methods:
+                    if m == "gtsam_gnc_tls" and trial >= gtsam_trials:
+                        continue
                     c0, t0 = time.thread_time(), time.perf_counter()
                     if m == "oracle":
                         T = oracle_pose(p)
@@ -130,7 +134,7 @@ def bench_registration(trials: int, with_gtsam: bool) -> None:
             cells = []
             for m in methods:
                 med = np.median(errs[m], axis=0)
-                cells.append(f"{100 * succ[m] / trials:5.1f}% {med[0]:7.3f}/{1e3 * med[1]:7.2f}")
+                cells.append(f"{100 * succ[m] / len(errs[m]):5.1f}% {med[0]:7.3f}/{1e3 * med[1]:7.2f}")
             worst_gap = max(worst_gap, (succ["oracle"] - succ["ours"]) / trials)
             print(f"{n:>3} {int(ratio * 100):>4} " + " ".join(f"{c:>24}" for c in cells))
     print(f"largest success gap ours vs oracle: {100 * worst_gap:.1f} points")
@@ -169,14 +173,15 @@ def bench_smoother(seconds: float = 20.0) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=200)
-    ap.add_argument("--skip-gtsam", action="store_true", help="leave out gtsam GNC (the slowest peer)")
+    ap.add_argument("--gtsam-trials", type=int, default=40, help="trials per cell for gtsam GNC, the slowest peer "
+                    "(the first ones of each cell; 0 leaves it out)")
     args = ap.parse_args()
     import gtsam  # noqa: F401  (import cost outside the timings)
     import open3d as o3d
 
     print(f"# bench_perception on {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"python {platform.python_version()}, open3d {o3d.__version__}, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
-    bench_registration(args.trials, not args.skip_gtsam)
+    bench_registration(args.trials, args.gtsam_trials)
     bench_smoother()
 
 
