@@ -9,7 +9,8 @@ Supported inputs (chosen by what the path is, never by guessing contents):
 * a ROS 1 ``*.bag`` or a ROS 2 bag folder (``metadata.yaml``; MCAP or sqlite3) with
   ``geometry_msgs/PoseStamped``, ``PoseWithCovarianceStamped``, ``TransformStamped``
   or ``nav_msgs/Odometry`` topics (rosbags);
-* a TUM trajectory file (``*.txt``, ``*.tum``: ``t x y z qx qy qz qw``; evo's reader).
+* a TUM trajectory file (``*.txt``, ``*.tum``: ``t x y z qx qy qz qw``; evo's reader), or a
+  EuRoC ground-truth ``*.csv`` (evo's reader).
 
 Trajectory names: flight folders give ``estimate``, ``ground_truth``, ``target_estimate``,
 ``target_ground_truth``; ULogs give ``local_position``, ``odometry``, ``visual_odometry``,
@@ -36,8 +37,9 @@ from .trajectory import Setpoints, Trajectory
 
 ESTIMATE, GROUND_TRUTH = "estimate", "ground_truth"
 TARGET_ESTIMATE, TARGET_GROUND_TRUTH = "target_estimate", "target_ground_truth"
-TUM_SUFFIXES = (".txt", ".tum", ".csv")
-SUPPORTED = "a flight folder (flight.yaml + bag/), a PX4 .ulg, a ROS 1 .bag, a ROS 2 bag folder, or a TUM .txt/.tum file"
+TUM_SUFFIXES = (".txt", ".tum")
+SUPPORTED = ("a flight folder (flight.yaml + bag/), a PX4 .ulg, a ROS 1 .bag, a ROS 2 bag folder, a TUM .txt/.tum "
+             "file or a EuRoC ground-truth .csv")
 
 
 class LogReadError(AnalyzeInputError):
@@ -91,6 +93,7 @@ _SETPOINT_SOURCES = {
     "ulog": ["trajectory_setpoint", "vehicle_local_position_setpoint"],
     "rosbag": ["a setpoint topic (--setpoint-topic, or a pose topic named *setpoint*)"],
     "tum": ["(TUM files carry no setpoints)"],
+    "euroc": ["(EuRoC ground truth carries no setpoints)"],
 }
 
 
@@ -126,6 +129,8 @@ def load_log(path: str | pathlib.Path, *, setpoint_topic: str | None = None, eve
             return read_rosbag(p.parent, setpoint_topic=setpoint_topic, event_topic=event_topic)
         if suffix in TUM_SUFFIXES:
             return read_tum(p)
+        if suffix == ".csv":
+            return read_tum(p, euroc=True)
     raise LogReadError(f"{p}: unknown log type; expected {SUPPORTED}")
 
 
@@ -375,14 +380,20 @@ def _parse_event(text: str, t_s: float) -> Event:
 # ---------------------------------------------------------------------------
 # TUM files
 # ---------------------------------------------------------------------------
-def read_tum(path: pathlib.Path) -> LogData:
+def read_tum(path: pathlib.Path, euroc: bool = False) -> LogData:
+    """A TUM file (or, ``euroc=True``, a EuRoC ``data.csv``: ns stamps, p, q wxyz, ...) through evo's readers."""
     from evo.tools import file_interface
 
     try:
-        traj = file_interface.read_tum_trajectory_file(str(path))
+        if euroc:
+            traj = file_interface.read_euroc_csv_trajectory(str(path))
+        else:
+            traj = file_interface.read_tum_trajectory_file(str(path))
     except Exception as exc:  # FileInterfaceException, ValueError on truncated rows
-        raise LogReadError(f"{path}: not a TUM trajectory file ('t x y z qx qy qz qw' per row): {exc}") from None
+        what = "EuRoC ground-truth .csv ('t_ns, x, y, z, qw, qx, qy, qz, ...')" if euroc else \
+            "TUM trajectory file ('t x y z qx qy qz qw' per row)"
+        raise LogReadError(f"{path}: not a {what}: {exc}") from None
     t = Trajectory.build(path.stem, traj.timestamps, traj.positions_xyz, traj.orientations_quat_wxyz)
     if not all(math.isfinite(x) for x in t.t_s[:1]):
         raise LogReadError(f"{path}: no valid rows")
-    return LogData(path, "tum", {path.stem: t}, None, (), {}, None, (path.stem,))
+    return LogData(path, "euroc" if euroc else "tum", {path.stem: t}, None, (), {}, None, (path.stem,))

@@ -21,6 +21,7 @@ from analyze_synth import drift_profile, expected_vertical_drift, grasp_axes, wr
 
 TUM = sample_data_dir() / "logs" / "tum"
 REF, EST = TUM / "freiburg1_xyz-groundtruth.txt", TUM / "freiburg1_xyz-rgbdslam.txt"
+EUROC = sample_data_dir() / "logs" / "euroc"
 STATS = ("rmse", "mean", "median", "std", "min", "max", "sse")
 
 
@@ -43,6 +44,23 @@ def test_drift_over_the_whole_log_equals_evo_ape_on_a_real_tum_pair():
     for k in STATS:
         assert abs(run.result.ape[k] - ref[k]) <= 1e-9, k
     assert run.result.n_poses > 700 and run.grasp_time_source == "end of the logs"
+
+
+def test_drift_equals_evo_ape_on_a_real_euroc_pair():
+    """EuRoC V1_02: ground-truth data.csv (every 10th row, first 40 s) and an estimate, from evo's test data."""
+    from evo import main_ape
+    from evo.core import metrics, sync
+    from evo.tools import file_interface
+
+    gt_csv, est_txt = EUROC / "V102_groundtruth_20hz.csv", EUROC / "V102_est.txt"
+    run = run_drift(str(gt_csv), str(est_txt), window_s=None)
+    ref = file_interface.read_euroc_csv_trajectory(str(gt_csv))
+    est = file_interface.read_tum_trajectory_file(str(est_txt))
+    ref, est = sync.associate_trajectories(ref, est, max_diff=0.01)
+    stats = main_ape.ape(ref, est, metrics.PoseRelation.translation_part, align=True).stats
+    assert run.result.n_poses > 300
+    for k in STATS:
+        assert abs(run.result.ape[k] - stats[k]) <= 1e-9, k
 
 
 def test_drift_in_a_window_equals_evo_ape_on_the_exported_tum_files(tmp_path):
