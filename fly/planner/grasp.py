@@ -50,6 +50,7 @@ class PlannerLimits:
     mass_kg: float = 1.3                  # vehicle + payload estimate for the thrust check
     max_thrust_n: float = 1.9 * 1.3 * GRAVITY_M_S2 * 0.85  # 85 % of the simulator's rotor limit (T/W 1.9)
     max_tilt_rad: float = 0.6             # ~34 deg; keeps the D455 on the target
+    max_undershoot_m: float = 0.05        # how far the trajectory may dip below the grasp point (table clearance)
     max_stretch: float = 2.0              # longest timing stretch tried before refusing
     stretch_step: float = 1.15
     n_check: int = 240                    # samples of the feasibility check
@@ -222,8 +223,11 @@ class GraspTrajectory:
 # Planning
 # ---------------------------------------------------------------------------
 def default_end_offset(speed_m_s: float) -> tuple[float, float, float]:
-    """End point relative to the grasp point (G axes): past it along the axis, and up (ours)."""
-    return (max(0.8, 1.0 * speed_m_s), 0.0, 0.3)
+    """End point relative to the grasp point (G axes): past it along the axis at the
+    grasp height (ours). A single polynomial anticipates a climb after the grasp by
+    dipping below the grasp point before it (30-70 cm for a 30 cm climb), so the
+    climb-out is left to the mission (post-grasp impulse, then a separate move)."""
+    return (max(0.8, 1.0 * speed_m_s), 0.0, 0.0)
 
 
 def default_timing(dist_to_grasp_m: float, speed_m_s: float, dist_after_m: float) -> tuple[float, float]:
@@ -255,8 +259,10 @@ def check_feasibility(traj: GraspTrajectory, limits: PlannerLimits, target_speed
     f_vec = a + np.array([0.0, 0.0, GRAVITY_M_S2])
     thrust = limits.mass_kg * np.linalg.norm(f_vec, axis=1)
     tilt = np.arccos(np.clip(f_vec[:, 2] / np.maximum(np.linalg.norm(f_vec, axis=1), 1e-9), -1.0, 1.0))
+    undershoot = (traj.grasp_point_G[2] - traj.poly.sample(ts - traj.t0_s, 0)[:, 2])
     for name, vals, lim in (("speed (m/s)", speed, limits.max_speed_m_s), ("acceleration (m/s^2)", acc, limits.max_accel_m_s2),
-                            ("thrust (N)", thrust, limits.max_thrust_n), ("tilt (rad)", tilt, limits.max_tilt_rad)):
+                            ("thrust (N)", thrust, limits.max_thrust_n), ("tilt (rad)", tilt, limits.max_tilt_rad),
+                            ("dip below the grasp point (m)", undershoot, limits.max_undershoot_m)):
         bad = np.nonzero(vals > lim)[0]
         if len(bad):
             i = int(np.argmax(vals))
@@ -325,9 +331,11 @@ def plan_grasp(req: GraspPlanRequest, limits: PlannerLimits | None = None, solve
             return traj
         stretch *= limits.stretch_step
     assert violation is not None
+    hint = ("keep the end point nearer the grasp height" if violation.name.startswith("dip")
+            else "start farther back or grasp slower")
     raise PlanningError(
         f"no feasible grasp trajectory at {req.speed_m_s:.2f} m/s from {d_in:.2f} m: {violation.message()} "
-        f"even with the timing stretched x{limits.max_stretch:.1f}; start farther back or grasp slower"
+        f"even with the timing stretched x{limits.max_stretch:.1f}; {hint}"
     )
 
 

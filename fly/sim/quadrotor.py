@@ -17,7 +17,9 @@ Model (world ENU, body FLU, SI units):
                parallel-axis inertia and a gravity moment, and conserves momentum at
                closure. Coupling of angular acceleration into translation through the
                offset is neglected (a model, good for the slow attitude changes after
-               a grasp).
+               a grasp). The carried object does not collide (it was lifted from where
+               it rested); how far it sank below the surface under it after the grasp
+               is recorded in ``payload_min_clearance_m`` (negative: it scraped).
 
 Integration is semi-implicit Euler at a fixed step; attitude is a unit quaternion
 (w, x, y, z) updated with the exact exponential of the body rate over the step.
@@ -74,6 +76,7 @@ class Quadrotor:
         self.thrusts = [0.0, 0.0, 0.0, 0.0]
         self.contacts: list[Contact] = []
         self.crashed = False
+        self.payload_min_clearance_m = math.inf
         ground = self.surface_height(self.p[0], self.p[1])
         self.on_ground = self.p[2] <= ground + self.cfg.contact_height_m + 1e-9
         if self.on_ground:
@@ -244,6 +247,13 @@ class Quadrotor:
             self._level()
         elif self.on_ground and pz > floor + 1e-4:
             self.on_ground = False
+        if self.payload_kg > 0.0:
+            rx, ry, rz = self.payload_offset_body
+            R = self._R
+            zb = pz + R[6] * rx + R[7] * ry + R[8] * rz
+            clear = zb - self.surface_height(px + R[0] * rx + R[1] * ry + R[2] * rz, py + R[3] * rx + R[4] * ry + R[5] * rz)
+            if clear < self.payload_min_clearance_m:
+                self.payload_min_clearance_m = clear
         self.p[0], self.p[1], self.p[2] = px, py, pz
         self.v[0], self.v[1], self.v[2] = vx, vy, vz
         self.w[0], self.w[1], self.w[2] = w0, w1, w2

@@ -143,3 +143,18 @@ def test_non_finite_target_estimate_is_refused():
     bad = GraspPlanRequest(req.start, TargetState(req.target.T_world_object, v_world=[np.nan, 0, 0]), 1.0)
     with pytest.raises(PlanningError, match="non-finite"):
         plan_grasp(bad)
+
+
+@pytest.mark.parametrize("speed", [0.5, 1.25, 3.0])
+def test_default_grasp_never_dips_below_the_grasp_point(speed):
+    req = _static_request(speed)
+    traj = plan_grasp(req)
+    p, _, _ = traj.sample_many(np.linspace(traj.t0_s, traj.t_end_s, 500))
+    assert p[:, 2].min() > 0.75 + 0.215 - 0.05
+
+
+def test_an_end_point_that_climbs_is_refused_for_dipping_into_the_table():
+    req = _static_request(1.25)
+    climb = GraspPlanRequest(req.start, req.target, 1.25, end_offset_m=(1.25, 0.0, 0.3))
+    with pytest.raises(PlanningError, match="dip below the grasp point.*end point"):
+        plan_grasp(climb)

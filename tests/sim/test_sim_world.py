@@ -71,6 +71,8 @@ def test_planned_medkit_grasp_flown_in_the_simulator_is_within_the_bounds(speed)
     result = evaluate_grasp(closed, T_obj, obj, stayed_airborne=w.in_air and not w.body.contacts)
     assert result.success, result.reason
     assert np.abs(result.errors_m).max() < 0.03
+    # without a post-grasp impulse the payload sags a few cm into the table plane, no more
+    assert -0.08 < w.body.payload_min_clearance_m < 0.0
 
 
 def test_estimate_latency_puts_the_estimate_behind_the_moving_vehicle():
