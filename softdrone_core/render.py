@@ -355,6 +355,9 @@ class Renderer:
         rng = rng if rng is not None else np.random.default_rng(0)
         light = lighting or self.scene.lighting
         T_wo = T_world_object or self.scene.T_world_object
+        for name, T in (("T_world_cam", T_world_cam), ("T_world_object", T_wo), ("blur_from", blur_from)):
+            if T is not None and not (np.all(np.isfinite(T.R)) and np.all(np.isfinite(T.t))):
+                raise ValueError(f"render: {name} is not finite ({T.t})")
         rgb_lin, z, labels = self._shade(camera, T_world_cam, T_wo, light)
         if blur_from is not None and blur_samples > 1:
             acc = rgb_lin.copy()

@@ -153,3 +153,22 @@ def test_depth_sigma_grows_with_the_square_of_range():
     m = DepthNoise()
     assert depth_sigma_m(2.0, m) == pytest.approx(4 * depth_sigma_m(1.0, m))
     assert 0.001 <= depth_sigma_m(1.0, m) <= 0.004   # D455: about 2 mm at 1 m
+
+
+def test_render_function_reuses_one_renderer_per_scene(small_camera):
+    from softdrone_core.render import render, renderer_for
+
+    scene = Scene(obj=load_object("medkit"), ground=True)
+    r1 = renderer_for(scene)
+    f = render(scene, small_camera, look_at([0.4, -0.4, 0.4], [0, 0, 0.03]), np.random.default_rng(0))
+    assert renderer_for(scene) is r1
+    assert f.rgb.shape == (180, 320, 3) and f.rgb.dtype == np.uint8
+    assert f.depth_mm.shape == (180, 320) and f.depth_mm.dtype == np.uint16
+    assert renderer_for(Scene(obj=load_object("medkit"))) is not r1
+
+
+def test_non_finite_camera_pose_is_refused(small_camera):
+    r = Renderer(Scene(ground=True))
+    bad = SE3(np.eye(3), [np.nan, 0.0, 1.0])
+    with pytest.raises(ValueError, match="T_world_cam is not finite"):
+        r.render(small_camera, bad)
