@@ -77,6 +77,7 @@ class Px4Config:
     telemetry_rate_hz: float = 50.0      # LOCAL_POSITION_NED / ATTITUDE_QUATERNION
     status_rate_hz: float = 5.0          # EXTENDED_SYS_STATE, SYS_STATUS
     heartbeat_timeout_s: float = 1.5     # link considered lost after this long without an autopilot heartbeat
+    link_silence_s: float = 0.5          # ... or this long without any message (telemetry streams at 50 Hz)
     position_timeout_s: float = 0.5      # estimate considered stale
     stream_before_offboard_s: float = 1.2  # PX4 wants >= 1 s of setpoints before switching to OFFBOARD
     command_timeout_s: float = 1.0
@@ -101,6 +102,7 @@ class Px4Vehicle:
         self.target_system: int | None = None
         self.target_component: int | None = None
         self._hb_time = -math.inf
+        self._rx_time = -math.inf
         self._lpos_time = -math.inf
         self._custom_mode = 0
         self._base_mode = 0
@@ -258,7 +260,8 @@ class Px4Vehicle:
             msgs.append(f"PX4 left OFFBOARD (now {P.mode_name(self._custom_mode)})")
         failsafe = self._engaged_offboard and mode[0] == P.MAIN_AUTO and mode[1] in (
             P.SUB_AUTO_LOITER, P.SUB_AUTO_LAND, P.SUB_AUTO_RTL)
-        return VehicleHealth(link_ok=now - self._hb_time < self.cfg.heartbeat_timeout_s,
+        link_ok = now - self._hb_time < self.cfg.heartbeat_timeout_s and now - self._rx_time < self.cfg.link_silence_s
+        return VehicleHealth(link_ok=link_ok,
                              estimate_ok=self._position_fresh(),
                              battery_ok=self._battery >= self.cfg.min_battery_fraction,
                              offboard_ok=offboard_ok, failsafe=failsafe, messages=tuple(msgs))
@@ -335,6 +338,7 @@ class Px4Vehicle:
                 continue
             if msg.get_srcSystem() != self.target_system or msg.get_srcComponent() != self.target_component:
                 continue  # another system or component on the link
+            self._rx_time = time.monotonic()
             self._on_message(msg)
 
     def _on_message(self, msg) -> None:

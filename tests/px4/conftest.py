@@ -34,6 +34,7 @@ def link():
         made.append(v)
         return v
 
+    make_vehicle.port = port  # for tests that let the mission runner open the link itself
     yield make_vehicle, make_sim
     for obj in reversed(made):
         try:

@@ -1,0 +1,309 @@
+"""`fly mission`: the grasp mission of :mod:`fly.mission` flown on PX4 over MAVLink.
+
+The same :class:`GraspMission` that flies the simulator, with the PX4 vehicle backend, a
+gripper backend (serial board, GPIO bits, or a virtual one for SITL/dry runs) and a target
+source:
+
+* ``oracle`` - a virtual target at ``--target-pose`` (world ENU relative to take-off): the
+  oracle keypoint source observes it from the vehicle's *reported* pose through the D455
+  model with its configured pixel noise, and the real perception pipeline (back-projection,
+  TLS registration, fixed-lag smoother) estimates it. For SITL and dry runs in an empty field.
+* ``model`` - the trained detector on a real camera (``--camera realsense`` or ``replay:BAG``).
+* ``mocap`` - the target's pose from motion capture. No mocap client ships yet, so the pose is
+  ``--target-pose`` with motion-capture noise (mm); this is stated in the flight metadata.
+
+Before arming, a pre-flight check lists link, estimate, battery, gripper, camera and config;
+any failure stops the mission on the ground. ``allow_arm`` (``--arm``) is required to arm.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import time
+from types import SimpleNamespace
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from softdrone_core.camera import load_drone
+from softdrone_core.config import from_dict, read_yaml, to_dict
+from softdrone_core.errors import ConfigError, FlightInputError
+from softdrone_core.flightlog import FlightLogWriter
+from softdrone_core.io import check_output
+from softdrone_core.objects import load_object
+from softdrone_core.transforms import SE3
+
+from ..campaign import MissionOutcome
+from ..gripper_states import GripperCommand, load_gripper_states
+from ..interfaces import Camera, Gripper
+from ..mission.config import MissionConfig
+from ..mission.machine import GraspMission, TargetPrior
+from ..mission.planning import MinSnapGraspPlanner
+from ..mission.recorder import MissionRecorder
+from .vehicle import Geofence, Px4Config, Px4Vehicle
+
+TARGET_SOURCES = ("oracle", "model", "mocap")
+
+
+@dataclass(frozen=True)
+class Px4MissionFile:
+    """Optional YAML for ``fly mission --config``: ``mission:`` (see MissionConfig) and ``px4:`` sections."""
+
+    mission: MissionConfig = MissionConfig()
+    px4: Px4Config = Px4Config()
+    camera_rate_hz: float = 30.0  # D455 colour stream
+
+
+class VirtualGripper:
+    """A gripper that acknowledges every state (SITL and dry runs without the gripper board)."""
+
+    def __init__(self, states: dict[str, GripperCommand]):
+        self.states = states
+        self._state: str | None = None
+
+    @property
+    def state(self) -> str | None:
+        return self._state
+
+    def set_state(self, name: str, timeout_s: float = 0.5) -> bool:
+        if name not in self.states:
+            raise FlightInputError(f"unknown gripper state '{name}'; known: {', '.join(sorted(self.states))}")
+        self._state = name
+        return True
+
+    def winch_angles_rad(self) -> tuple[float, float]:
+        c = self.states.get(self._state or "")
+        return (c.front_winch_rad, c.rear_winch_rad) if c else (math.nan, math.nan)
+
+    def check(self, timeout_s: float = 1.0) -> None:
+        return None
+
+
+def make_gripper(spec: str, states_path=None) -> Gripper:
+    """``sim`` | ``serial:PORT[:BAUD]`` | ``gpio[:CHIP:LINE_B1:LINE_B0]``."""
+    states = load_gripper_states(states_path)
+    kind, _, rest = spec.partition(":")
+    if kind == "sim":
+        return VirtualGripper(states)
+    if kind == "serial":
+        from ..hardware.gripper_serial import DEFAULT_BAUD, SerialGripper
+
+        port, _, baud = rest.rpartition(":") if rest.count(":") and rest.rsplit(":", 1)[1].isdigit() else (rest, "", "")
+        if not port:
+            raise FlightInputError("--gripper serial:PORT[:BAUD], e.g. serial:/dev/ttyUSB0:115200")
+        return SerialGripper(port, states, int(baud) if baud else DEFAULT_BAUD)
+    if kind == "gpio":
+        from ..hardware.gripper_gpio import GpiodLines, GpioGripper
+
+        parts = rest.split(":") if rest else []
+        chip = parts[0] if parts else "/dev/gpiochip0"
+        try:
+            b1, b0 = (int(parts[1]), int(parts[2])) if len(parts) >= 3 else (0, 1)
+        except ValueError:
+            raise FlightInputError(f"--gripper {spec}: expected gpio:CHIP:LINE_B1:LINE_B0") from None
+        return GpioGripper(GpiodLines(chip, b1, b0), states)
+    raise FlightInputError(f"--gripper {spec}: expected sim, serial:PORT[:BAUD] or gpio[:CHIP:B1:B0]")
+
+
+class _ReportedPose:
+    """Adapter: the oracle camera observes from the pose the vehicle reports (there is no ground truth)."""
+
+    def __init__(self, vehicle: Px4Vehicle):
+        self.ground_truth = vehicle.state
+
+
+def make_camera(spec: str, vehicle: Px4Vehicle, T_world_target: SE3 | None, cam_model, T_body_camera: SE3,
+                rate_hz: float, rng) -> Camera:
+    if spec in ("none", "oracle"):
+        from ..sim_vehicle import SimCamera
+
+        if T_world_target is None:
+            raise FlightInputError("the oracle target source needs --target-pose X,Y,Z,YAW")
+        return SimCamera(_ReportedPose(vehicle), cam_model, T_body_camera, lambda t: T_world_target, rate_hz,
+                         None, rng)
+    if spec == "realsense":
+        from ..hardware.camera_realsense import RealSenseCamera
+
+        return RealSenseCamera()
+    if spec.startswith("replay:"):
+        from ..hardware.camera_replay import ReplayCamera
+
+        return ReplayCamera(spec.split(":", 1)[1])
+    raise FlightInputError(f"--camera {spec}: expected none, realsense or replay:BAG")
+
+
+@dataclass(frozen=True)
+class PreflightItem:
+    name: str
+    ok: bool
+    detail: str
+
+
+def preflight(vehicle: Px4Vehicle, gripper: Gripper, camera: Camera | None, object_name: str,
+              cfg: Px4MissionFile, target_source: str) -> list[PreflightItem]:
+    """The checks before arming (each one line)."""
+    items = []
+    h = vehicle.health()
+    st = vehicle.state()
+    who = (f"autopilot {vehicle.target_system}/{vehicle.target_component} on {vehicle.url}"
+           if isinstance(vehicle, Px4Vehicle) else type(vehicle).__name__)
+    items.append(PreflightItem("link", h.link_ok, f"{who}, mode {st.mode}"))
+    items.append(PreflightItem("estimate", h.estimate_ok and st.is_finite(),
+                               f"local position ({st.p_world[0]:.2f}, {st.p_world[1]:.2f}, {st.p_world[2]:.2f}) m"))
+    items.append(PreflightItem("battery", h.battery_ok, f"{st.battery_fraction * 100:.0f} % "
+                                                        f"(minimum {cfg.px4.min_battery_fraction * 100:.0f} %)"))
+    try:
+        check = getattr(gripper, "check", None)
+        if check:
+            check()
+        ok = gripper.set_state("closed")
+        items.append(PreflightItem("gripper", ok, f"{type(gripper).__name__} acknowledged 'closed'" if ok
+                                   else f"{type(gripper).__name__} did not acknowledge"))
+    except Exception as exc:  # a dead board must stop the flight here, not in the air
+        items.append(PreflightItem("gripper", False, str(exc)))
+    if camera is None:
+        items.append(PreflightItem("camera", target_source == "mocap", "no camera"))
+    else:
+        items.append(PreflightItem("camera", True, f"{type(camera).__name__}"))
+    items.append(PreflightItem("config", not st.armed,
+                               f"object {object_name}, geofence {list(cfg.px4.geofence.min_m)}..{list(cfg.px4.geofence.max_m)} m, "
+                               f"max speed {cfg.px4.geofence.max_speed_m_s} m/s"
+                               + ("" if not st.armed else "; vehicle is already armed (refusing to take over)")))
+    return items
+
+
+def _warm_up(obj, mount, target_source: str, model) -> None:
+    """Run perception once on a throw-away estimator: imports, graph set-up and (for the model) the
+    inference session cost ~1 s the first time, which must not stall the control loop in the air."""
+    from ..interfaces import CameraFrame
+    from ..perception.estimator import TargetEstimator
+    from ..perception.keypoint_sources import create_source
+
+    src = create_source("oracle", obj, seed=0) if target_source != "model" else create_source("model", obj, path=model)
+    est = TargetEstimator(obj, src, mount.T_body_camera)
+    T_cam_obj = SE3.from_rpy(0.0, 0.0, 0.0, (0.0, 0.2, 1.5))
+    cam = mount.camera
+    frame = (CameraFrame(0.0, cam, truth=T_cam_obj) if target_source != "model" else
+             CameraFrame(0.0, cam, rgb=np.zeros((cam.height, cam.width, 3), np.uint8),
+                         depth_m=np.full((cam.height, cam.width), np.nan, np.float32)))
+    for k in range(3):
+        est.update(replace(frame, stamp_s=k / 30.0), SE3.identity())
+
+
+def _load(config: pathlib.Path | None) -> Px4MissionFile:
+    if config is None:
+        return Px4MissionFile()
+    data = read_yaml(config) or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{config}: expected a mapping with 'mission:' and/or 'px4:' sections")
+    return from_dict(data, Px4MissionFile, source=str(config))
+
+
+def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.5, target_source: str = "oracle",
+                    target_pose: list[float] | None = None, model: pathlib.Path | None = None, gripper: str | Gripper = "sim",
+                    camera: str = "none", allow_arm: bool = False, config: pathlib.Path | None = None, seed: int = 0,
+                    out: pathlib.Path = pathlib.Path("flight"), overwrite: bool = False,
+                    say: Callable[[str], None] = print, connect_timeout_s: float = 30.0) -> MissionOutcome:
+    """Connect, pre-flight check, fly the grasp mission on PX4, write the flight log; the outcome."""
+    if target_source not in TARGET_SOURCES:
+        raise FlightInputError(f"--target-source: unknown '{target_source}'; choose one of {', '.join(TARGET_SOURCES)}")
+    if not (isinstance(speed, (int, float)) and 0 < speed <= 4.0):
+        raise FlightInputError(f"--speed: expected a grasp speed in (0, 4] m/s, got {speed}")
+    if target_pose is None:
+        raise FlightInputError("--target-pose X,Y,Z,YAW is required (the virtual target, or the prior of a real one)")
+    if target_source == "model" and (model is None or camera in ("none", "oracle")):
+        raise FlightInputError("--target-source model needs --model MODEL.json and --camera realsense|replay:BAG")
+    out = pathlib.Path(out)
+    check_output(out, overwrite)
+    cfg = _load(config)
+    # one geofence: the mission's, also enforced by the backend before anything is sent
+    gf = cfg.mission.geofence
+    cfg = replace(cfg, px4=replace(cfg.px4, geofence=Geofence(tuple(gf.min_m), tuple(gf.max_m), gf.max_speed_m_s)))
+    obj = load_object(object_name)
+    x, y, z, yaw = target_pose
+    T_world_target = SE3.from_yaw(yaw, (x, y, z))
+    grip = make_gripper(gripper) if isinstance(gripper, str) else gripper
+
+    vehicle = Px4Vehicle(connect, allow_arm=allow_arm, config=cfg.px4)
+    try:
+        say(f"connecting to PX4 on {connect} ...")
+        vehicle.connect(connect_timeout_s)
+        return fly_mission(vehicle, grip, obj, float(speed), target_source, T_world_target, model, camera, cfg, seed,
+                           out, overwrite, say, allow_arm=allow_arm, label=connect)
+    finally:
+        vehicle.close()
+        close = getattr(grip, "close", None)
+        if close:
+            close()
+
+
+def fly_mission(vehicle, grip: Gripper, obj, speed: float, target_source: str, T_world_target: SE3, model, camera: str,
+                cfg: Px4MissionFile, seed: int, out: pathlib.Path, overwrite: bool, say: Callable[[str], None],
+                allow_arm: bool = True, label: str = "") -> MissionOutcome:
+    """Pre-flight check, then the grasp mission on any connected :class:`fly.interfaces.Vehicle`, logged to ``out``."""
+    wall0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    r_mission, r_cam, r_perc = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+    mount = load_drone().cameras["front"]
+    cam = None
+    if target_source == "mocap":
+        from ..sim_vehicle import MocapTargetTracker
+
+        still = SimpleNamespace(v_world=np.zeros(3), omega_world=np.zeros(3))
+        tracker = MocapTargetTracker(lambda t: T_world_target, lambda t: still, r_perc)
+    else:
+        from ..perception.estimator import TargetEstimator
+        from ..perception.keypoint_sources import create_source
+
+        cam = make_camera("none" if target_source == "oracle" else camera, vehicle, T_world_target,
+                          mount.camera, mount.T_body_camera, cfg.camera_rate_hz, r_cam)
+        source = (create_source("model", obj, path=model) if target_source == "model"
+                  else create_source("oracle", obj, seed=int(rng.integers(1 << 31))))
+        tracker = TargetEstimator(obj, source, mount.T_body_camera)
+        _warm_up(obj, mount, target_source, model)
+    items = preflight(vehicle, grip, cam, obj.name, cfg, target_source)
+    for it in items:
+        say(f"  pre-flight {it.name:9s} {'ok  ' if it.ok else 'FAIL'} {it.detail}")
+    failed = [it.name for it in items if not it.ok]
+    if failed:
+        raise FlightInputError(f"pre-flight check failed: {', '.join(failed)}; not arming")
+    if not allow_arm:
+        raise FlightInputError("pre-flight check passed; pass --arm to arm and fly")
+    planner = MinSnapGraspPlanner(obj.grasp_axis, cfg.mission.grasp_offset_m)
+    with FlightLogWriter(out, overwrite=overwrite) as log:
+        rec = MissionRecorder(log, cfg.mission.log_rate_hz,
+                              target_truth=(lambda t: T_world_target) if target_source != "model" else None)
+        mission = GraspMission(vehicle, grip, tracker, planner, obj,
+                               TargetPrior(T_world_target.t, T_world_target.yaw()), float(speed), cfg.mission, camera=cam,
+                               recorder=rec, rng=r_mission, track_target=False)
+        say(f"flying: {obj.name} at {speed:g} m/s, target source {target_source}")
+        res = mission.run()
+        success = res.completed and res.t_close_s is not None
+        reason = res.reason or ("" if success else "gripper never closed")
+        sent = getattr(vehicle, "setpoint_intervals_s", None) or []
+        intervals = np.array(sent[-10000:])
+        log.finish({
+            "object": obj.name, "speed_m_s": speed, "mode": "px4" if isinstance(vehicle, Px4Vehicle) else "sim",
+            "vehicle_backend": type(vehicle).__name__, "target_source": target_source,
+            "target_note": ("virtual target observed from the reported pose" if target_source == "oracle" else
+                            "mocap target pose given by --target-pose (no mocap client)" if target_source == "mocap"
+                            else "trained detector on the live camera"),
+            "vehicle": label, "seed": seed, "outcome": "success" if success else "failure", "reason": reason,
+            "mission": {"completed": res.completed, "phase": res.phase, "reason": res.reason,
+                        "landed": res.landed, "close_trigger": res.close_trigger},
+            "times": {"t_start_s": res.t_start_s, "t_plan_s": res.t_plan_s,
+                      "t_grasp_planned_s": res.t_grasp_planned_s, "t_grasp_s": res.t_close_s,
+                      "t_end_s": res.t_end_s},
+            "target_pose": {"p_world": [float(c) for c in T_world_target.t], "yaw_rad": T_world_target.yaw()},
+            "target_at_plan": None if res.target_at_plan is None else {
+                "p_world": [float(c) for c in res.target_at_plan.t], "yaw_rad": res.target_at_plan.yaw()},
+            "grasp_point_at_close": None if res.grasp_point_at_close is None else [
+                float(c) for c in res.grasp_point_at_close],
+            "setpoint_stream": {"rate_hz": float(1 / intervals.mean()) if intervals.size else None,
+                                "p99_interval_s": float(np.percentile(intervals, 99)) if intervals.size else None},
+            "preflight": [it.__dict__ for it in items],
+            "config": to_dict(cfg), "wall_time_s": time.perf_counter() - wall0,
+        })
+        return MissionOutcome(success, reason, out)

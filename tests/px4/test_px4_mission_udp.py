@@ -1,0 +1,107 @@
+"""The whole grasp mission over UDP against `fly sim-vehicle`, compared with the in-process simulator."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from fly.px4.mission import Px4MissionFile, VirtualGripper, fly_mission, run_px4_mission
+from fly.gripper_states import load_gripper_states
+from fly.sim import SimWorld
+from fly.sim_vehicle import SimVehicle
+from softdrone_core.errors import FlightInputError
+from softdrone_core.flightlog import read_flight
+from softdrone_core.objects import load_object
+from softdrone_core.transforms import SE3
+
+TARGET = [2.5, 0.3, 0.75, 0.2]  # on a table 2.5 m east of take-off
+
+
+def _silent(_):
+    pass
+
+
+@pytest.mark.slow
+def test_grasp_mission_over_udp_succeeds_and_matches_the_in_process_simulator(link, tmp_path):
+    make_vehicle, make_sim = link
+    sim = make_sim()
+    port = make_vehicle.port
+    res = run_px4_mission(f"udpin:127.0.0.1:{port}", target_pose=TARGET, allow_arm=True, out=tmp_path / "udp",
+                          seed=3, say=_silent)
+    assert res.success, res.reason
+    assert not sim.armed or sim.mode == "AUTO.LAND"
+    udp = read_flight(tmp_path / "udp").metadata
+
+    # the same mission, same seeds, in-process (lockstep) on the same simulator
+    world = SimWorld()
+    inproc = fly_mission(SimVehicle(world), VirtualGripper(load_gripper_states()), load_object("medkit"), 0.5,
+                         "oracle", SE3.from_yaw(TARGET[3], TARGET[:3]), None, "none", Px4MissionFile(), 3,
+                         tmp_path / "inproc", False, _silent)
+    assert inproc.success, inproc.reason
+    ref = read_flight(tmp_path / "inproc").metadata
+    # documented tolerance (README, fly mission): the target estimate at planning and the grasp point at
+    # gripper close agree within 5 cm; the real-time link adds latency and scheduling jitter, nothing else
+    assert np.linalg.norm(np.subtract(udp["target_at_plan"]["p_world"], ref["target_at_plan"]["p_world"])) < 0.05
+    assert np.linalg.norm(np.subtract(udp["grasp_point_at_close"], ref["grasp_point_at_close"])) < 0.05
+    assert udp["setpoint_stream"]["rate_hz"] > 45
+
+
+@pytest.mark.slow
+def test_heartbeat_loss_mid_approach_aborts_and_the_vehicle_ends_held(link, tmp_path):
+    make_vehicle, make_sim = link
+    sim = make_sim(offboard_loss_action="hold")
+    port = make_vehicle.port
+
+    def cut_link():  # once the vehicle is on its way to the observation point
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not (sim.armed and sim.world.true_state().p_world[2] > 1.5):
+            time.sleep(0.05)
+        sim.link_down = True
+
+    threading.Thread(target=cut_link, daemon=True).start()
+    cfg = tmp_path / "m.yaml"
+    cfg.write_text("mission:\n  safety:\n    abort_action: hold\n")
+    res = run_px4_mission(f"udpin:127.0.0.1:{port}", target_pose=TARGET, allow_arm=True, out=tmp_path / "f",
+                          config=cfg, say=_silent)
+    assert not res.success and "link lost" in res.reason
+    assert read_flight(tmp_path / "f").outcome in ("failure", "aborted")
+    time.sleep(1.5)
+    assert sim.mode == "AUTO.LOITER" and sim.world.in_air  # PX4's offboard-loss action holds it
+
+
+def test_a_gripper_that_does_not_acknowledge_stops_the_mission_before_take_off(link, tmp_path):
+    make_vehicle, make_sim = link
+    sim = make_sim()
+    port = make_vehicle.port
+
+    class DeadGripper(VirtualGripper):
+        def set_state(self, name, timeout_s=0.5):
+            return False
+
+    with pytest.raises(FlightInputError, match="pre-flight check failed: gripper"):
+        run_px4_mission(f"udpin:127.0.0.1:{port}", target_pose=TARGET, allow_arm=True, out=tmp_path / "f",
+                        gripper=DeadGripper(load_gripper_states()), say=_silent)
+    assert not sim.armed and not (tmp_path / "f").exists()
+
+
+def test_without_arm_flag_nothing_is_armed(link, tmp_path):
+    make_vehicle, make_sim = link
+    sim = make_sim()
+    port = make_vehicle.port
+    lines = []
+    with pytest.raises(FlightInputError, match="--arm"):
+        run_px4_mission(f"udpin:127.0.0.1:{port}", target_pose=TARGET, allow_arm=False, out=tmp_path / "f",
+                        say=lines.append)
+    assert not sim.armed
+    assert any("pre-flight link" in ln and "ok" in ln for ln in lines)
+
+
+def test_fly_mission_cli_bad_input_exits_2(cli, tmp_path):
+    code, out, err = cli("fly", "mission", "--connect", "udpin:127.0.0.1:1", "--out", str(tmp_path / "f"))
+    assert code == 2 and "--target-pose" in (out + err)
+    code, out, err = cli("fly", "mission", "--connect", "bogus://x", "--target-pose", "1,0,0.75,0",
+                         "--out", str(tmp_path / "g"))
+    assert code == 2 and "--connect" in (out + err)
