@@ -62,6 +62,7 @@ class ApproachConfig:
     impulse_enabled: bool = True  # post-grasp vertical feed-forward (original code option)
     impulse_accel_m_s2: float = 2.0  # ours: ~ payload weight share of a 1.3 kg vehicle
     impulse_duration_s: float = 0.3  # ours
+    climb_m: float = 0.5  # after the grasp trajectory (which ends at grasp height): climb this much (ours)
     hover_s: float = 2.0  # terminal hover before landing (ours)
     land_timeout_s: float = 30.0
 
@@ -72,6 +73,8 @@ class SafetyConfig:
 
     vehicle_estimate_stale_s: float = 0.2  # vehicle estimate older than this -> abort (ours; PX4 uses ~0.5 s)
     target_estimate_stale_s: float = 1.0  # target estimate age limit while it is still needed (ours)
+    target_predict_limit_s: float = 2.0  # moving target, during the grasp: the 35 deg camera loses it ~0.3 m before
+    #                                      the grasp; the smoother's constant-velocity prediction carries it this long (ours)
     max_tracking_error_m: float = 0.6  # |setpoint - estimate| during the mission (ours)
     abort_action: Literal["land", "hold"] = "land"  # after an abort in the air (issue 8: configurable)
     abort_hold_s: float = 1.0  # hover this long before landing after an abort (ours)

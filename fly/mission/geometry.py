@@ -1,5 +1,6 @@
-"""Grasp geometry the mission needs around the planner: grasp axis, grasp point,
-aligned start and observation point (world ENU, m).
+"""Grasp geometry the mission needs around the planner: grasp axis, heading and
+observation point (world ENU, m); the grasp frame itself is the planner's
+(:func:`fly.planner.grasp_frame`).
 
 The grasp axis is the object's grasp direction rotated by the target's yaw and
 made horizontal. A box is grasped the same way from either end, so the sign is
@@ -28,16 +29,6 @@ def grasp_axis_world(T_world_object: SE3, object_model: ObjectModel, p_from_worl
         if float(away[:2] @ a[:2]) < 0.0:
             a = -a
     return a
-
-
-def grasp_point_world(T_world_object: SE3, offset_m: float) -> np.ndarray:
-    """Grasp point: ``offset_m`` above the target origin (bottom-face centre), world."""
-    return T_world_object.t + np.array([0.0, 0.0, offset_m])
-
-
-def aligned_start_world(grasp_point: np.ndarray, axis_world: np.ndarray, distance_m: float, height_m: float) -> np.ndarray:
-    """Start of the grasp: ``distance_m`` back along the axis, ``height_m`` above the grasp point."""
-    return np.asarray(grasp_point, dtype=float) - distance_m * axis_world + np.array([0.0, 0.0, height_m])
 
 
 def heading_to(p_from_world, p_to_world) -> float:

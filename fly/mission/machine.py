@@ -28,7 +28,7 @@ from softdrone_core.objects import ObjectModel
 from softdrone_core.transforms import SE3
 
 from ..interfaces import Camera, Gripper, Setpoint, TargetEstimate, TargetTracker, Vehicle, VehicleState
-from ..planner.grasp import DEFAULT_GRASP_OFFSET_M
+from ..planner.grasp import DEFAULT_GRASP_OFFSET_M, grasp_frame, moving_frame_to_world
 from ..planner.types import FlatState, TargetState
 from . import geometry as geo
 from .config import MissionConfig
@@ -201,15 +201,15 @@ class GraspMission:
         """Time since the measurement behind ``est`` (its age plus how long ago it was made)."""
         return est.age_s + max(0.0, t - est.stamp_s)
 
-    def _target_fresh(self, what: str) -> TargetEstimate:
+    def _target_fresh(self, what: str, limit_s: float | None = None) -> TargetEstimate:
         t = self.vehicle.now()
         est = self._est
+        limit = self.cfg.safety.target_estimate_stale_s if limit_s is None else limit_s
         if est is None:
             raise MissionAbort(f"target {what}: no estimate")
         age = self._age(est, t)
-        if age > self.cfg.safety.target_estimate_stale_s:
-            raise MissionAbort(f"target {what}: estimate stale ({age:.2f} s old, "
-                               f"limit {self.cfg.safety.target_estimate_stale_s:.2f} s)")
+        if age > limit:
+            raise MissionAbort(f"target {what}: estimate stale ({age:.2f} s old, limit {limit:.2f} s)")
         return est
 
     def _tick(self, sp: Setpoint, st: VehicleState) -> None:
@@ -338,12 +338,16 @@ class GraspMission:
         ac = self.cfg.approach
         return ac.start_distance_m if ac.start_distance_m is not None else 1.5 * self.speed + 1.0
 
-    def _start_for(self, target: TargetState) -> tuple[np.ndarray, float, np.ndarray]:
-        T = target.T_world_object
-        axis = geo.grasp_axis_world(T, self.obj)
-        gp = geo.grasp_point_world(T, self.offset_m)
-        start = geo.aligned_start_world(gp, axis, self._start_distance(), self.cfg.approach.start_height_m)
-        return start, math.atan2(axis[1], axis[0]), axis
+    def _start_for(self, target: TargetState) -> Setpoint:
+        """The aligned start: a point fixed in the target's grasp frame G (``start_distance``
+        back along the grasp axis, ``start_height_m`` above the grasp point), with the
+        velocity and acceleration it has when G moves (the paper's moving-frame terms)."""
+        T_world_G = grasp_frame(target.T_world_object, self.obj.grasp_axis)
+        x_rel = np.array([-self._start_distance(), 0.0, self.offset_m + self.cfg.approach.start_height_m])
+        omega = np.array([0.0, 0.0, float(target.omega_world[2])])
+        p, vel, acc = moving_frame_to_world(T_world_G, target.v_world, omega, target.a_world, x_rel, np.zeros(3),
+                                            np.zeros(3))
+        return Setpoint(target.t_s, p, vel, acc, yaw_rad=T_world_G.yaw(), yaw_rate=float(omega[2]))
 
     def _align(self) -> None:
         v = self.vehicle
@@ -354,13 +358,14 @@ class GraspMission:
         away = geo.grasp_axis_world(est.T_world_object, self.obj, st.p_world)
         self._flip = bool(float(axis @ away) < 0.0)
         static = not self.track_target
-        target = self._target_state(v.now(), static)
-        start, yaw, _ = self._start_for(target)
+        start = self._start_for(self._target_state(v.now(), static))
+        move = plan_move(v.now(), self._sp.p_world, start.p_world, self._sp.yaw_rad, start.yaw_rad,
+                         self.cfg.approach.transit_speed_m_s)
         if not static:  # aim at where the start will be when we arrive
-            move = plan_move(v.now(), self._sp.p_world, start, self._sp.yaw_rad, yaw, self.cfg.approach.transit_speed_m_s)
-            start = start + target.v_world * move.duration_s
-        self.rec.event(v.now(), "align", start=start, yaw_rad=yaw, flipped=self._flip)
-        move = plan_move(v.now(), self._sp.p_world, start, self._sp.yaw_rad, yaw, self.cfg.approach.transit_speed_m_s)
+            start = self._start_for(self._target_state(move.t_end_s, static))
+            move = plan_move(v.now(), self._sp.p_world, start.p_world, self._sp.yaw_rad, start.yaw_rad,
+                             self.cfg.approach.transit_speed_m_s)
+        self.rec.event(v.now(), "align", start=start.p_world, yaw_rad=start.yaw_rad, flipped=self._flip)
         self._fly_move(move)
 
     def _settle(self) -> None:
@@ -371,15 +376,14 @@ class GraspMission:
         t_ok: float | None = None
 
         def hold_sp(t: float, _st: VehicleState) -> Setpoint:
-            target = self._target_state(t, static)
-            start, yaw, _ = self._start_for(target)
-            vel = np.zeros(3) if static else target.v_world
-            if float(np.linalg.norm(start - self._sp.p_world)) > 0.05 + float(np.linalg.norm(vel)) * 2 * self.dt:
-                # the estimate moved the start: slide there at transit speed instead of jumping
-                step = start - self._sp.p_world
-                n = float(np.linalg.norm(step))
-                start = self._sp.p_world + step / n * min(n, ac.transit_speed_m_s * self.dt)
-            return Setpoint(t, start, vel, yaw_rad=yaw)
+            sp = replace(self._start_for(self._target_state(t, static)), t_s=t)
+            # the start moved (new estimate, end of the move): slide there at transit speed, no jump
+            expected = self._sp.p_world + sp.v_world * self.dt
+            step = sp.p_world - expected
+            n = float(np.linalg.norm(step))
+            if n > ac.transit_speed_m_s * self.dt:
+                sp = replace(sp, p_world=expected + step / n * ac.transit_speed_m_s * self.dt)
+            return sp
 
         while True:
             st, sp = self._step(hold_sp)
@@ -436,7 +440,7 @@ class GraspMission:
             self._sense(st)
             t = v.now()
             if not static and t_close is None:  # a moving target stays tracked until the grasp
-                self._target_fresh("lost during the approach")
+                self._target_fresh("lost during the approach", self.cfg.safety.target_predict_limit_s)
                 target = self._target_state(t, static=False)
             if not pre_grasp and t >= traj.t_grasp_s - ac.pre_grasp_lead_s:
                 self._set_gripper("pre_grasp")
@@ -465,13 +469,17 @@ class GraspMission:
                 raise MissionAbort("grasp never triggered")
 
     def _hover(self, traj: GraspTrajectory, target: TargetState) -> None:
-        v = self.vehicle
+        """Climb away from the surface (the grasp trajectory ends at grasp height), then hover."""
+        v, ac = self.vehicle, self.cfg.approach
         self.phase = Phase.HOVER
         end = traj.setpoint(traj.t_end_s, target)
-        hold = Setpoint.hold(0.0, end.p_world, end.yaw_rad)
+        top = end.p_world + np.array([0.0, 0.0, ac.climb_m])
+        self.rec.event(v.now(), "hover", point=top)
+        self._fly_move(plan_move(v.now(), self._sp.p_world, top, self._sp.yaw_rad, self._sp.yaw_rad,
+                                 ac.transit_speed_m_s))
+        hold = Setpoint.hold(0.0, top, self._sp.yaw_rad)
         t0 = v.now()
-        self.rec.event(t0, "hover", point=end.p_world)
-        while v.now() - t0 < self.cfg.approach.hover_s:
+        while v.now() - t0 < ac.hover_s:
             self._step(lambda t, _st: replace(hold, t_s=t))
 
     def _land(self) -> bool:

@@ -38,10 +38,11 @@ def test_mission_runs_every_phase_in_order_and_closes_at_the_grasp_point():
     assert [n for n in names if n in order] == order
     assert grip.history == ["observation", "pre_grasp", "closed"]
     assert res.close_trigger == "distance"
-    # kinematic vehicle: it closes within one control period of travel past the grasp point
-    i_close = int(np.argmin([abs(sp.t_s - res.t_close_s) for sp in veh.sent]))
+    # the close command leads the grasp point by speed x lead (the gripper's latency), within one tick
+    trig = next(e[2] for e in res.events if e[1] == "grasp_trigger")
+    lead_m = 1.0 * m.cfg.approach.grasp_trigger_lead_s
+    assert -lead_m - 1e-6 <= trig["along_axis_m"] <= -lead_m + 1.0 * m.dt * 1.5
     gp = T_OBJ.t + [0, 0, 0.215]
-    assert np.linalg.norm(veh.sent[i_close].p_world - gp) < 1.0 * m.dt * 1.5 + 1e-6
     # the grasp was flown along the object's grasp axis (medkit x), from the side the drone was on
     trig = next(e for e in res.events if e[1] == "plan")
     np.testing.assert_allclose(trig[2]["grasp_point"], gp, atol=1e-9)
@@ -142,6 +143,6 @@ def test_mission_flies_the_min_snap_planner_through_the_grasp_point():
     res = m.run()
     assert res.completed, res.reason
     np.testing.assert_allclose(res.grasp_point_at_close, T_OBJ.t + [0, 0, 0.215], atol=1e-9)
-    i_close = int(np.argmin([abs(sp.t_s - res.t_close_s) for sp in veh.sent]))
-    assert np.linalg.norm(veh.sent[i_close].p_world - res.grasp_point_at_close) < 0.03
-    assert abs(res.t_close_s - res.t_grasp_planned_s) < 2 * m.dt
+    # closed one gripper latency before the planned grasp time (the kinematic vehicle tracks exactly)
+    lead = m.cfg.approach.grasp_trigger_lead_s
+    assert -lead - 1.5 * m.dt < res.t_close_s - res.t_grasp_planned_s < -lead + 1.5 * m.dt
