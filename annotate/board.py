@@ -10,7 +10,8 @@ printed face), metres. Corner ``k`` is at ``((k % cols) * s, (k // cols) * s, 0)
 Corner order is made canonical so the board frame is the same in every frame:
 the order is flipped to be right-handed in the image, and, when ``cols + rows``
 is odd (the board is not 180-degree symmetric), turned so that the square
-between corners 0, 1, cols, cols+1 is black. Boards with ``cols + rows`` even
+between corners 0, 1, cols, cols+1 is white (as the ``annotate synth`` renderer
+prints it: board-frame square [0, s] x [0, s] white). Boards with ``cols + rows`` even
 are ambiguous under a half turn; their order falls back to "corner 0 nearest
 the image's top-left", which holds only while the camera stays roughly upright.
 
@@ -87,7 +88,7 @@ class BoardPose:
     T_cam_board: SE3
     corners_px: np.ndarray      # (N, 2) refined corners, canonical order
     rms_px: float               # PnP reprojection RMS over the corners
-    method: str                 # "fast" (classic detector) or "sb" (sector-based fallback)
+    method: str                 # "track" (near the previous corners), "fast" (classic) or "sb" (sector-based)
 
 
 @dataclass(frozen=True)
@@ -118,25 +119,56 @@ def _clahe(gray: np.ndarray) -> np.ndarray:
     return _CLAHE.apply(gray)
 
 
-def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720) -> tuple[np.ndarray | None, str]:
-    """Inner corners (N, 2) of a full board in canonical order, refined to sub-pixel, or (None, "")."""
-    gray = _to_gray(image)
-    h, w = gray.shape
+def _detect_region(gray: np.ndarray, board: Board, roi: tuple[int, int, int, int], max_side_px: int,
+                   fallback: bool = True) -> tuple[np.ndarray | None, str]:
+    """Corners (N, 2) in full-image pixels found inside ``roi`` = (x0, y0, w, h), detector order."""
+    x0, y0, w, h = roi
+    img = gray[y0 : y0 + h, x0 : x0 + w]
     scale = min(1.0, max_side_px / max(h, w))
-    small = cv2.resize(gray, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA) if scale < 1 else gray
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
-    ok, c = cv2.findChessboardCorners(small, board.pattern_size, flags=flags)
+    small = cv2.resize(img, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA) if scale < 1 else img
+    # classic detector first (fast when it works). No CALIB_CB_FAST_CHECK: it rejects clear boards
+    # in cluttered, unevenly lit scenes (measured on the synth bags)
+    ok, c = cv2.findChessboardCorners(small, board.pattern_size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
     method = "fast"
-    if not ok:
+    if not ok and fallback:
         # sector-based detector: copes with blur, noise and uneven light (after CLAHE)
-        eq = _clahe(small)
-        ok, c = cv2.findChessboardCornersSB(eq, board.pattern_size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE)
+        ok, c = cv2.findChessboardCornersSB(_clahe(small), board.pattern_size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
         method = "sb"
-        if not ok:
-            return None, ""
+    if not ok:
+        return None, ""
     c = c.reshape(-1, 2).astype(np.float64)
     if scale < 1:
         c = (c + 0.5) / scale - 0.5
+    return c + [x0, y0], method
+
+
+def _hint_roi(hint_px: np.ndarray, board: Board, w: int, h: int) -> tuple[int, int, int, int]:
+    """A box around the previous frame's corners, grown by two squares and 15 % for motion."""
+    lo, hi = hint_px.min(axis=0), hint_px.max(axis=0)
+    sq = max(hi[0] - lo[0], hi[1] - lo[1]) / max(board.cols, board.rows)
+    grow = 2.0 * sq + 0.15 * (hi - lo)
+    x0, y0 = np.maximum(np.floor(lo - grow), 0).astype(int)
+    x1, y1 = np.minimum(np.ceil(hi + grow), [w, h]).astype(int)
+    return int(x0), int(y0), int(max(x1 - x0, 1)), int(max(y1 - y0, 1))
+
+
+def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720,
+                 hint_px: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
+    """Inner corners (N, 2) of a full board in canonical order, refined to sub-pixel, or (None, "").
+
+    ``hint_px``: the corners of the previous frame; the board is then looked for
+    around them first (at up to full resolution), then in the whole image.
+    """
+    gray = _to_gray(image)
+    h, w = gray.shape
+    c = None
+    if hint_px is not None:
+        c, method = _detect_region(gray, board, _hint_roi(np.asarray(hint_px), board, w, h), max_side_px, fallback=False)
+        method = "track"
+    if c is None:
+        c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px)
+    if c is None:
+        return None, ""
     # sub-pixel window: below half the smallest corner spacing so it never spans two corners
     spacing = _min_spacing(c, board)
     win = int(np.clip(spacing * 0.4, 2, 11))
@@ -161,8 +193,8 @@ def canonical_order(corners_px: np.ndarray, board: Board, gray: np.ndarray) -> n
     if a[0] * b[1] - a[1] * b[0] < 0:
         g = g[:, ::-1]
     if (board.cols + board.rows) % 2 == 1:
-        if _square_brightness(g, gray, 0, 0) > _square_brightness(g, gray, -2, -2):
-            g = g[::-1, ::-1]   # first square is white: half turn
+        if _square_brightness(g, gray, 0, 0) < _square_brightness(g, gray, -2, -2):
+            g = g[::-1, ::-1]   # first square is black: half turn
     else:
         if np.sum(g[-1, -1]) < np.sum(g[0, 0]):
             g = g[::-1, ::-1]
@@ -199,13 +231,15 @@ def board_pose_from_corners(corners_px: np.ndarray, board: Board, camera: Pinhol
 
 
 def find_board(image: np.ndarray, board: Board, camera: PinholeCamera, max_rms_px: float = MAX_RMS_PX,
-               border_px: float = BORDER_MARGIN_PX, timings: dict[str, float] | None = None) -> BoardResult:
+               border_px: float = BORDER_MARGIN_PX, timings: dict[str, float] | None = None,
+               hint_px: np.ndarray | None = None) -> BoardResult:
     """Detect the board in an RGB or grey image and estimate its pose, or say why not.
 
-    ``timings`` (optional) accumulates seconds under "detect" and "pnp".
+    ``timings`` (optional) accumulates seconds under "detect" and "pnp"; ``hint_px``
+    (the previous frame's corners) makes tracking through a sequence fast.
     """
     t0 = time.perf_counter()
-    corners, method = find_corners(image, board)
+    corners, method = find_corners(image, board, hint_px=hint_px)
     t1 = time.perf_counter()
     if timings is not None:
         timings["detect"] = timings.get("detect", 0.0) + t1 - t0

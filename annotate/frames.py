@@ -21,7 +21,7 @@ from softdrone_core.transforms import SE3
 
 from .board import Board, find_board
 from .keypoints3d import depth_at, project_keypoints
-from .visibility import VisibilitySettings, keypoint_visibility
+from .visibility import VisibilitySettings, box_self_occluded, keypoint_visibility
 
 
 def _add(t: dict[str, float], key: str, since: float) -> float:
@@ -75,12 +75,17 @@ class FrameInfo:
 def detect_batch(batch: DetectBatch) -> tuple[list[FrameInfo], dict[str, float]]:
     t: dict[str, float] = {}
     out = []
+    hint, last_index = None, None
     for it in batch.items:
         t0 = time.perf_counter()
         rgb = it.color.decode()
         _check_size(rgb, batch.camera, it.color)
         _add(t, "decode", t0)
-        res = find_board(rgb, batch.board, batch.camera, batch.max_rms_px, timings=t)
+        # consecutive frames of a batch: look near the previous corners first
+        near = hint if last_index is not None and it.color.index - last_index <= 3 else None
+        res = find_board(rgb, batch.board, batch.camera, batch.max_rms_px, timings=t, hint_px=near)
+        hint = res.pose.corners_px if res.pose is not None else None
+        last_index = it.color.index
         depths: dict[str, float | None] = {}
         if it.clicks:
             t1 = time.perf_counter()
@@ -106,6 +111,8 @@ class ExportContext:
     pixel_map: PixelMap                # original -> stored image
     p_board: np.ndarray                # (K, 3) keypoints in the board frame, NaN rows unknown
     T_board_object: np.ndarray | None  # 4x4 CAD fit, for the object pose per annotation
+    box_dimensions_m: np.ndarray | None          # box-shaped object: self-occlusion by geometry (with the CAD fit)
+    keypoints_object_m: np.ndarray               # CAD keypoints (object frame, m)
     root: str                          # dataset directory being written
     source: str                        # bag file name
     jpeg_quality: int = 92
@@ -134,6 +141,8 @@ class ExportStats:
     visibility: list[int] = field(default_factory=lambda: [0, 0, 0])
     by_depth: int = 0
     by_geometry: int = 0
+    by_hole: int = 0
+    self_occluded: int = 0
     frames_with_depth: int = 0
     skipped_no_keypoints: int = 0
     timings: dict[str, float] = field(default_factory=dict)
@@ -142,6 +151,8 @@ class ExportStats:
         self.visibility = [a + b for a, b in zip(self.visibility, o.visibility)]
         self.by_depth += o.by_depth
         self.by_geometry += o.by_geometry
+        self.by_hole += o.by_hole
+        self.self_occluded += o.self_occluded
         self.frames_with_depth += o.frames_with_depth
         self.skipped_no_keypoints += o.skipped_no_keypoints
         for k, v in o.timings.items():
@@ -181,7 +192,12 @@ def export_batch(batch: ExportBatch) -> tuple[list[tuple[dict, dict]], ExportSta
         T_cb = SE3.from_matrix(it.T_cam_board)
         uv, z = project_keypoints(ctx.p_board, T_cb, ctx.camera)
         # visibility in the original image (depth aligned to it), then the crop decides what stays inside
-        vis, by_depth = keypoint_visibility(uv, z, dep, ctx.camera, ctx.visibility)
+        vis, by_depth, by_hole = keypoint_visibility(uv, z, dep, ctx.camera, ctx.visibility)
+        self_occ = np.zeros(len(vis), bool)
+        if T_bo is not None and ctx.box_dimensions_m is not None:
+            cam_in_obj = (T_cb @ T_bo).inverse().t
+            self_occ = box_self_occluded(ctx.keypoints_object_m, ctx.box_dimensions_m, cam_in_obj) & (vis == 2)
+            vis[self_occ] = 1
         uv_out = ctx.pixel_map.forward(uv)
         vis[~out_cam.in_image(uv_out, ctx.visibility.margin_px)] = 0
         t0 = _add(t, "project", t0)
@@ -192,6 +208,8 @@ def export_batch(batch: ExportBatch) -> tuple[list[tuple[dict, dict]], ExportSta
             st.visibility[k] += int(np.sum(vis == k))
         st.by_depth += int(np.sum(by_depth & (vis > 0)))
         st.by_geometry += int(np.sum(~by_depth & (vis > 0)))
+        st.by_hole += int(np.sum(by_hole & (vis == 1)))
+        st.self_occluded += int(np.sum(self_occ & (vis == 1)))
         st.frames_with_depth += dep is not None
         stem = f"{it.image_id:06d}"
         img_rel = f"images/{it.split}/{stem}.jpg"

@@ -26,6 +26,7 @@ from softdrone_core.transforms import SE3
 DEPTH_WINDOW_PX = 5        # side of the window the click depth is taken from (median of valid pixels)
 OUTLIER_PX = 3.0           # issue 3: a click more than 3 px off the consensus is flagged and left out
 CLICK_SIGMA_PX = 1.0       # click noise (px): scale of the robust loss
+LAYER_MIN_M, LAYER_REL = 0.02, 0.03   # nearest depth layer: 2 cm or 3 % of the range (stereo noise grows with z)
 DEPTH_SIGMA_M = 0.01       # RealSense D455 depth noise at ~1 m is a few mm; 1 cm keeps depth a weak prior
 
 
@@ -63,15 +64,29 @@ class RefinedKeypoint:
 
 
 def depth_at(depth_m: np.ndarray | None, uv_px, window_px: int = DEPTH_WINDOW_PX) -> float | None:
-    """Median of the valid (finite, > 0) depth in a ``window_px`` square around ``uv_px``; None if none."""
+    """Depth (m) under a clicked pixel: median of the valid depth in the nearest layer of a small window.
+
+    Keypoints sit on the object, often on its silhouette (a box corner), where
+    part of the window sees the table or floor behind. The plain median would
+    then jump to the background; the median over the nearest layer (values within
+    ``max(2 cm, 3 %)`` of the 10th percentile) stays on the object and equals
+    the plain median on a flat patch. The 3x3 pixels around the click are used
+    when any is valid, else the whole ``window_px`` square; None when none is valid.
+    """
     if depth_m is None:
         return None
     h, w = depth_m.shape[:2]
     u, v = int(round(float(uv_px[0]))), int(round(float(uv_px[1])))
-    r = max(0, int(window_px) // 2)
-    patch = depth_m[max(0, v - r) : min(h, v + r + 1), max(0, u - r) : min(w, u + r + 1)]
-    vals = patch[np.isfinite(patch) & (patch > 0)]
-    return float(np.median(vals)) if vals.size else None
+    # the 3x3 core first (least bias at a corner, whose neighbours slope towards the camera), then the window
+    for side in sorted({min(3, int(window_px)), int(window_px)}):
+        r = max(0, side // 2)
+        patch = depth_m[max(0, v - r) : min(h, v + r + 1), max(0, u - r) : min(w, u + r + 1)]
+        vals = patch[np.isfinite(patch) & (patch > 0)]
+        if vals.size:
+            near = np.percentile(vals, 10)
+            layer = vals[vals <= near + max(LAYER_MIN_M, LAYER_REL * near)]
+            return float(np.median(layer))
+    return None
 
 
 def backproject_click(uv_px, depth_m: np.ndarray | float | None, camera: PinholeCamera, T_cam_board: SE3,

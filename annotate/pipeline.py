@@ -314,6 +314,7 @@ def run_annotate(
         for run, (posed, p_export, fit), info in zip(runs, contexts, per_bag):
             pm = _pixel_map(run.camera, crop, resize)
             ctx = ExportContext(run.camera, pm, p_export, None if fit.T_board_object is None else fit.T_board_object.matrix(),
+                                obj.dimensions_m if obj.shape == "box" else None, obj.keypoints_m,
                                 str(tmp), run.name, s.jpeg_quality, s.write_depth, s.visibility)
             mode = splits[run.name]
             ordered = sorted(posed)
@@ -454,7 +455,8 @@ def _summary(runs, per_bag, st: ExportStats, images, obj, b: Board, s: AnnotateS
         "flagged_clicks": flagged,
         "visibility": {"0": st.visibility[0], "1": st.visibility[1], "2": st.visibility[2]},
         "visibility_mode": mode,
-        "visibility_decisions": {"depth": st.by_depth, "geometry": st.by_geometry},
+        "visibility_decisions": {"depth": st.by_depth, "geometry": st.by_geometry, "depth_hole_occluded": st.by_hole,
+                                 "self_occluded_by_cad": st.self_occluded},
         "visibility_note": ("no depth: visibility from geometry alone (in image or not); occlusions are not detected"
                             if mode == "geometry" else "occlusion from the depth test where depth was valid"),
         "align_cad": align,

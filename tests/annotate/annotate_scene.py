@@ -74,7 +74,7 @@ def render(camera: PinholeCamera, board: Board, T_cam_board: SE3, box: Box | Non
     p = o + s_board[:, None] * d
     q = p[:, :2] / board.square_m
     on_board = (s_board > 0) & (q[:, 0] >= -1) & (q[:, 0] <= board.cols) & (q[:, 1] >= -1) & (q[:, 1] <= board.rows)
-    white = (np.floor(q[:, 0]).astype(int) + np.floor(q[:, 1]).astype(int)) % 2 != 0
+    white = (np.floor(q[:, 0]).astype(int) + np.floor(q[:, 1]).astype(int)) % 2 == 0   # square [0, s]^2 white
     margin = (q[:, 0] >= -1.6) & (q[:, 0] <= board.cols + 0.6) & (q[:, 1] >= -1.6) & (q[:, 1] <= board.rows + 0.6)
     col = np.full((len(uv), 3), float(background))
     col[(s_board > 0) & margin] = 235.0
