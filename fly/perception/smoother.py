@@ -132,7 +132,7 @@ class TargetSmoother:
     def _reset(self) -> None:
         self._smoother = None
         self._k = -1
-        self._t: list[float] = []
+        self._t_last: float | None = None
         self._T: SE3 | None = None
         self._xi = np.zeros(6)
         self._joint_cov: np.ndarray | None = None
@@ -145,7 +145,7 @@ class TargetSmoother:
 
     @property
     def last_stamp_s(self) -> float | None:
-        return self._t[-1] if self._t else None
+        return self._t_last
 
     # ---- noise models ---------------------------------------------------
     def _meas_noise(self, cov_d: np.ndarray | None) -> Any:
@@ -181,11 +181,11 @@ class TargetSmoother:
         c = self.config
         if not (np.isfinite(stamp_s) and np.all(np.isfinite(T_world_object.R)) and np.all(np.isfinite(T_world_object.t))):
             return SmootherStep("stale")
-        if self.initialized and stamp_s - self._t[-1] > c.reset_gap_s:
+        if self.initialized and stamp_s - self._t_last > c.reset_gap_s:
             self._reset()
         if not self.initialized:
             return self._initialize(stamp_s, T_world_object, cov_d, num_inliers)
-        dt = stamp_s - self._t[-1]
+        dt = stamp_s - self._t_last
         if dt <= 0.0:
             return SmootherStep("stale")
         T_pred, P_pred = predict_pose(self._T, self._xi, dt, self._joint_cov)
@@ -215,7 +215,7 @@ class TargetSmoother:
         stamps.insert((V1, stamp_s))
         self._smoother.update(graph, values, stamps)
         self._k = k
-        self._t.append(stamp_s)
+        self._t_last = stamp_s
         self._num_inliers = num_inliers
         self._read_back()
         return SmootherStep("ok", d2)
@@ -239,7 +239,7 @@ class TargetSmoother:
         stamps.insert((V, stamp_s))
         self._smoother.update(graph, values, stamps)
         self._k = 0
-        self._t = [stamp_s]
+        self._t_last = stamp_s
         self._gated_in_row = 0
         self._num_inliers = num_inliers
         self._read_back()
@@ -271,7 +271,7 @@ class TargetSmoother:
         """The latest smoothed state, extrapolated to ``t_s`` (default: the last measurement)."""
         if not self.initialized or self._T is None:
             return None
-        t_last = self._t[-1]
+        t_last = self._t_last
         t = t_last if t_s is None else float(t_s)
         dt = t - t_last
         T, P = predict_pose(self._T, self._xi, dt, self._joint_cov)

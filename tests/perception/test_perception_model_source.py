@@ -11,6 +11,7 @@ from softdrone_core.keypoint_model import ModelMetadata, make_pixel_map, save_me
 from softdrone_core.objects import load_object
 
 torch = pytest.importorskip("torch")
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit:DeprecationWarning")  # TorchScript is the export format
 
 W, H = 320, 240            # camera frame
 NET_W, NET_H = 160, 64     # network input (bottom half, resized): cmap is 40 x 16
