@@ -1,1 +1,17 @@
-"""The analyze stage."""
+"""The analyze stage: flight logs -> VIO drift, tracking and target-pose errors, S1 bounds, success tables, report.
+
+Modules (library first, I/O at the edges):
+
+* :mod:`analyze.readers` - any log -> :class:`~analyze.readers.LogData` (flight folders, PX4 ULog,
+  ROS 1/2 bags, TUM, EuRoC), world ENU;
+* :mod:`analyze.trajectory` - the value types (:class:`Trajectory`, :class:`Setpoints`);
+* :mod:`analyze.clock` - clock offsets by speed correlation;
+* :mod:`analyze.grasp` - grasp time and the grasp frame (longitudinal, lateral, vertical);
+* :mod:`analyze.drift` - evo Umeyama SE(3) alignment over the 9 s before the grasp, APE, drift at grasp;
+* :mod:`analyze.tracking` / :mod:`analyze.pose` / :mod:`analyze.bounds` - the other error terms and S1 bounds;
+* :mod:`analyze.campaign` - flight discovery and the success table;
+* :mod:`analyze.flight` - everything for one flight; :mod:`analyze.report` - the report folder;
+* :mod:`analyze.run` - the I/O layer of the single-purpose CLI commands.
+
+Entry point for scripts and the demo: ``analyze.report.run_report(inputs, out, overwrite=False, window_s=9.0)``.
+"""

@@ -134,13 +134,6 @@ def load_log(path: str | pathlib.Path, *, setpoint_topic: str | None = None, eve
     raise LogReadError(f"{p}: unknown log type; expected {SUPPORTED}")
 
 
-def load_trajectory(spec: str | pathlib.Path, default: str | None = None) -> tuple[Trajectory, LogData]:
-    """A trajectory from ``PATH[#NAME]`` and the log it came from."""
-    path, name = split_spec(spec)
-    log = load_log(path)
-    return log.trajectory(name or (default if default in log.trajectories else None)), log
-
-
 # ---------------------------------------------------------------------------
 # softdrone flight folders
 # ---------------------------------------------------------------------------

@@ -119,3 +119,14 @@ def test_tum_files_and_name_specs():
     assert log.kind == "tum" and len(tr) > 2000 and np.all(np.diff(tr.t_s) > 0)
     np.testing.assert_allclose(np.linalg.norm(tr.orientations_quat_wxyz, axis=1), 1.0, atol=1e-9)
     assert split_spec("x/log.ulg#visual_odometry") == (split_spec("x/log.ulg")[0], "visual_odometry")
+
+
+def test_drift_between_two_topics_of_one_bag_by_name(cli, tmp_path):
+    t = np.arange(0, 12, 0.05) + 50.0
+    P = np.column_stack([np.cos(t), np.sin(0.7 * t), 0.1 * np.sin(t)])
+    Q = np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1))
+    write_pose_bag(tmp_path / "b.bag", {"/mocap/pose": ("geometry_msgs/msg/PoseStamped", t, P, Q),
+                                        "/vio/odom": ("nav_msgs/msg/Odometry", t, P @ np.diag([-1, -1, 1]) + 2.0, Q)})
+    code, out, _ = cli("analyze", "drift", "--ref", f"{tmp_path / 'b.bag'}#/mocap/pose",
+                       "--est", f"{tmp_path / 'b.bag'}#/vio/odom", "--window", "all")
+    assert code == 0 and "rmse 0.000000" in out  # a pure frame rotation: aligned away exactly
