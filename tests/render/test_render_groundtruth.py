@@ -8,7 +8,7 @@ from softdrone_core.camera import load_camera
 from softdrone_core.objects import load_object
 from softdrone_core.render import (LABEL_BOARD, LABEL_OBJECT, LABEL_OCCLUDER, DepthNoise, Renderer, Scene,
                                    look_at, depth_sigma_m)
-from softdrone_core.render_scene import scene_look_target, tabletop_scene
+from softdrone_core.render_scene import scene_look_target
 from softdrone_core.transforms import SE3
 
 
