@@ -73,7 +73,7 @@ class Geofence:
 
 @dataclass(frozen=True)
 class Px4Config:
-    setpoint_rate_hz: float = 50.0       # issue 8: >= 50 Hz
+    setpoint_rate_hz: float = 60.0       # issue 8 asks >= 50 Hz; 60 leaves margin for scheduling stalls
     telemetry_rate_hz: float = 50.0      # LOCAL_POSITION_NED / ATTITUDE_QUATERNION
     status_rate_hz: float = 5.0          # EXTENDED_SYS_STATE, SYS_STATUS
     heartbeat_timeout_s: float = 1.5     # link considered lost after this long without an autopilot heartbeat

@@ -43,7 +43,7 @@ def test_flies_a_north_east_up_path_with_matching_signs_on_both_sides(link):
     assert veh.land(20)
     assert wait_until(lambda: not sim.armed, 5)
     iv = np.array(veh.setpoint_intervals_s)
-    assert len(iv) > 100 and 1.0 / np.median(iv) > 45  # streamed at ~50 Hz throughout
+    assert len(iv) > 100 and 1.0 / np.median(iv) > 50  # streamed at >= 50 Hz throughout
 
 
 def test_arming_needs_the_explicit_flag(link):

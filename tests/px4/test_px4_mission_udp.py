@@ -46,7 +46,7 @@ def test_grasp_mission_over_udp_succeeds_and_matches_the_in_process_simulator(li
     # gripper close agree within 5 cm; the real-time link adds latency and scheduling jitter, nothing else
     assert np.linalg.norm(np.subtract(udp["target_at_plan"]["p_world"], ref["target_at_plan"]["p_world"])) < 0.05
     assert np.linalg.norm(np.subtract(udp["grasp_point_at_close"], ref["grasp_point_at_close"])) < 0.05
-    assert udp["setpoint_stream"]["rate_hz"] > 45
+    assert udp["setpoint_stream"]["rate_hz"] > 50
 
 
 @pytest.mark.slow
