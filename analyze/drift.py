@@ -115,8 +115,9 @@ def compute_drift(ref: Trajectory, est: Trajectory, t_grasp_s: float, R_world_gr
     try:
         ref_a, est_a = sync.associate_trajectories(ref_w.to_evo(), est_w.to_evo(), max_diff=max_diff_s)
     except sync.SyncException as exc:
-        raise AnalyzeInputError(f"drift: cannot associate estimate and reference poses within {max_diff_s} s: "
-                                f"{exc}".replace("\n", " ")) from None
+        raise AnalyzeInputError(f"drift: cannot associate estimate and reference poses within {max_diff_s} s "
+                                f"(check the clocks: --clock-offset auto, or widen --max-diff): {exc}"
+                                .replace("\n", " ")) from None
     if ref_a.num_poses < 3:
         raise AnalyzeInputError(f"drift: only {ref_a.num_poses} poses associated within {max_diff_s} s in the window "
                                 "(need at least 3 for an SE(3) alignment)")

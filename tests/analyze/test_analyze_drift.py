@@ -140,3 +140,10 @@ def test_drift_on_a_straight_line_says_the_alignment_is_undefined():
     line = Trajectory.build("ref", t, np.column_stack([t, 2 * t, np.zeros_like(t)]))
     with pytest.raises(AnalyzeInputError, match="lie on a line or a point"):
         compute_drift(line, line, 5.0, window_s=None)
+
+
+def test_drift_without_any_matching_stamps_suggests_the_clock_options():
+    ref = _line("ref", np.arange(0, 5, 0.1))
+    est = _line("est", np.arange(0, 5, 0.1) + 0.05)  # every stamp 50 ms off
+    with pytest.raises(AnalyzeInputError, match="cannot associate .* within 0.01 s .*--clock-offset auto"):
+        compute_drift(ref, est, 5.0, window_s=None)
