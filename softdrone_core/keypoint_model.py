@@ -161,8 +161,9 @@ def load_metadata(path: str | pathlib.Path) -> tuple[ModelMetadata, pathlib.Path
 
 def resolve_metadata_path(path: str | pathlib.Path) -> pathlib.Path:
     p = pathlib.Path(path)
-    if p.is_dir():
-        p = p / METADATA_FILE
+    if p.is_dir():  # an export dir, or a run dir with the default export/ inside
+        p = p / METADATA_FILE if (p / METADATA_FILE).is_file() or not (p / "export" / METADATA_FILE).is_file() \
+            else p / "export" / METADATA_FILE
     if not p.is_file():
         raise InputError(f"{p}: model metadata not found (export the run first: softdrone train export RUN --format onnx)")
     return p
@@ -176,7 +177,8 @@ def normalize_image(rgb_net: np.ndarray, mean, std) -> np.ndarray:
     return np.ascontiguousarray(x.transpose(2, 0, 1))
 
 
-def parse_cmap(cmap: np.ndarray, threshold: float = 0.1, window: int = 5, stride: int = 4) -> tuple[np.ndarray, np.ndarray]:
+def parse_cmap(cmap: np.ndarray, threshold: float = 0.1, window: int = 5, stride: int = 4,
+               input_size: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Best peak per channel, refined to sub-pixel; (uv_net (C, 2) NaN when missing, confidence (C,)).
 
     As trt_pose: the channel maximum must exceed ``threshold``; its position is
@@ -184,7 +186,9 @@ def parse_cmap(cmap: np.ndarray, threshold: float = 0.1, window: int = 5, stride
     ``window`` neighbourhood (truncated at the border, not reflected). Coordinates
     are network-input pixels (``stride`` input pixels per cmap pixel). The
     confidence is the peak value (also for channels below the threshold); a
-    missing keypoint is NaN, never a fake (0, 0).
+    missing keypoint is NaN, never a fake (0, 0). With ``input_size`` (W, H), a
+    peak outside the network input (the map overhangs it when W or H is not a
+    multiple of 32, e.g. 912) is missing too.
     """
     c = np.asarray(cmap, dtype=np.float32)
     if c.ndim != 3:
@@ -206,11 +210,15 @@ def parse_cmap(cmap: np.ndarray, threshold: float = 0.1, window: int = 5, stride
             jj = float((w.sum(axis=0) * np.arange(j0, j1)).sum() / tot)
             ii = float((w.sum(axis=1) * np.arange(i0, i1)).sum() / tot)
         uv[k] = ((jj + 0.5) * stride - 0.5, (ii + 0.5) * stride - 0.5)
+    if input_size is not None:
+        w, h = input_size
+        outside = ~((uv[:, 0] <= w - 0.5) & (uv[:, 1] <= h - 0.5))  # NaN compares False: stays missing
+        uv[outside] = np.nan
     return uv, conf
 
 
 # ---------------------------------------------------------------------------
-BACKENDS = ("onnxruntime", "torch")
+BACKENDS = ("onnxruntime", "torch", "tensorrt")
 
 
 def _onnx_runner(path: pathlib.Path, meta: ModelMetadata, threads: int | None) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
@@ -248,7 +256,41 @@ def _torch_runner(path: pathlib.Path, meta: ModelMetadata, threads: int | None) 
     return run
 
 
-_RUNNERS = {"onnxruntime": ("onnx", _onnx_runner), "torch": ("torchscript", _torch_runner)}
+def _tensorrt_runner(path: pathlib.Path, meta: ModelMetadata, threads: int | None) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """A serialized TensorRT (>= 10) engine, buffers as torch CUDA tensors (Jetson / GPU machines)."""
+    try:
+        import tensorrt as trt
+        import torch
+    except ImportError:
+        raise InputError("backend 'tensorrt' needs the tensorrt and torch (CUDA) packages (JetPack on a Jetson)") from None
+    if not torch.cuda.is_available():
+        raise InputError("backend 'tensorrt' needs a CUDA GPU")
+    logger = trt.Logger(trt.Logger.WARNING)
+    engine = trt.Runtime(logger).deserialize_cuda_engine(path.read_bytes())
+    if engine is None:
+        raise InputError(f"{path}: not a TensorRT engine for this TensorRT version / GPU (rebuild it on the target)")
+    ctx = engine.create_execution_context()
+    stream = torch.cuda.Stream()
+    dtypes = {trt.float32: torch.float32, trt.float16: torch.float16}
+
+    def run(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xin = torch.from_numpy(x).cuda()
+        ctx.set_input_shape(meta.onnx_input, tuple(xin.shape))
+        ctx.set_tensor_address(meta.onnx_input, xin.data_ptr())
+        outs = []
+        for name in meta.onnx_outputs:
+            t = torch.empty(tuple(ctx.get_tensor_shape(name)), dtype=dtypes[engine.get_tensor_dtype(name)], device="cuda")
+            ctx.set_tensor_address(name, t.data_ptr())
+            outs.append(t)
+        ctx.execute_async_v3(stream.cuda_stream)
+        stream.synchronize()
+        return outs[0].float().cpu().numpy(), outs[1].float().cpu().numpy()
+
+    return run
+
+
+_RUNNERS = {"onnxruntime": ("onnx", _onnx_runner), "torch": ("torchscript", _torch_runner),
+            "tensorrt": ("tensorrt", _tensorrt_runner)}
 
 
 class KeypointModel:
@@ -261,7 +303,8 @@ class KeypointModel:
 
     @staticmethod
     def load(path: str | pathlib.Path, backend: str = "onnxruntime", threads: int | None = None) -> "KeypointModel":
-        """Load from ``model.json`` or a run dir; ``backend``: onnxruntime (model.onnx) or torch (TorchScript)."""
+        """Load from ``model.json`` or an export dir; ``backend``: onnxruntime (model.onnx), torch (TorchScript)
+        or tensorrt (model.engine, on a GPU / Jetson with the tensorrt module)."""
         if backend not in _RUNNERS:
             raise InputError(f"unknown keypoint-model backend '{backend}'; known: {', '.join(BACKENDS)}")
         meta, json_path = load_metadata(path)
@@ -294,5 +337,6 @@ class KeypointModel:
         """Keypoints in ORIGINAL image pixels (K, 2), NaN where missing, and confidence (K,)."""
         x, pm = self.preprocess(rgb)
         cmap, _ = self.infer(x[None])
-        uv_net, conf = parse_cmap(cmap[0], self.meta.cmap_threshold, self.meta.refine_window, self.meta.stride)
+        uv_net, conf = parse_cmap(cmap[0], self.meta.cmap_threshold, self.meta.refine_window, self.meta.stride,
+                                  self.meta.input_size)
         return pm.inverse(uv_net), conf

@@ -76,7 +76,7 @@ def predict(model: nn.Module, split: KeypointSplit, input_size: tuple[int, int],
         cmap = cmap.float().cpu().numpy()
         for b, i in enumerate(idx):
             rec, pm = split.images[i], pms[b]
-            uv_net, c = parse_cmap(cmap[b], cfg.cmap_threshold, cfg.refine_window, stride)
+            uv_net, c = parse_cmap(cmap[b], cfg.cmap_threshold, cfg.refine_window, stride, input_size)
             out["pred"][i] = pm.inverse(uv_net)
             conf[i] = c
             if len(rec.uv_px):

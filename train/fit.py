@@ -237,7 +237,7 @@ def _validate(model: nn.Module, loader, ds: KeypointDataset, cfg: TrainConfig, d
                 if not len(gt):
                     continue
                 gt = gt[int(np.argmax(np.isfinite(gt[..., 0]).sum(axis=1)))]
-                uv, _ = parse_cmap(cm[k], ev.cmap_threshold, ev.refine_window, STRIDE)
+                uv, _ = parse_cmap(cm[k], ev.cmap_threshold, ev.refine_window, STRIDE, ds.input_size)
                 has_gt = np.isfinite(gt[:, 0])
                 hit = has_gt & np.isfinite(uv[:, 0])
                 e = np.linalg.norm((uv[hit] - gt[hit]) * scale, axis=1)

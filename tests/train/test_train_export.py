@@ -82,3 +82,24 @@ def test_checkpoint_of_another_kind_is_refused(tmp_path, tiny_run):
     torch.save({**ckpt, "cmap_channels": 5}, tmp_path / "c5.pt")
     with pytest.raises(TrainInputError, match="weights do not fit the model"):
         run_export(tmp_path / "c5.pt", tmp_path / "out")
+
+
+def test_runtime_finds_the_export_inside_a_run_dir_and_refuses_unknown_backends(tiny_run, tmp_path):
+    run_export(tiny_run, tiny_run / "export", formats=("onnx",), overwrite=True)
+    km = KeypointModel.load(tiny_run)
+    assert km.keypoint_names == ("a", "b", "c") and km.backend == "onnxruntime"
+    with pytest.raises(InputError, match="unknown keypoint-model backend 'caffe'"):
+        KeypointModel.load(tiny_run, backend="caffe")
+    with pytest.raises(InputError, match="no tensorrt file for backend 'tensorrt'"):
+        KeypointModel.load(tiny_run, backend="tensorrt")
+    with pytest.raises(InputError, match="model metadata not found"):
+        KeypointModel.load(tmp_path)
+
+
+def test_detect_reports_missing_keypoints_as_nan_in_original_pixels(exported):
+    km = KeypointModel.load(exported.out_dir)
+    uv, conf = km.detect(np.full((256, 256, 3), 128, np.uint8))
+    assert uv.shape == (3, 2) and conf.shape == (3,)
+    found = conf > km.meta.cmap_threshold
+    assert np.isnan(uv[~found]).all() and np.isfinite(uv[found]).all()
+    assert (uv[found, 1] >= 127.5).all()  # bottom-half crop: detections map back into the bottom half

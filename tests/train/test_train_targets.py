@@ -58,3 +58,10 @@ def test_masked_mse_ignores_masked_regions_and_handles_empty_paf():
     mask[:, :, :2] = 0.0
     assert float(masked_mse(pred, target, mask)) == 0.0
     assert float(masked_mse(pred[:, :0], target[:, :0], mask)) == 0.0
+
+
+def test_peaks_in_the_map_overhang_are_missing_not_detections():
+    cmap = generate_cmap(np.array([[[229.0, 10.0], [100.0, 10.0]]]).reshape(1, 2, 2), (64, 232), sigma=1.0)
+    uv, conf = parse_cmap(cmap, stride=4, input_size=(912, 256))   # column 229 -> x = 917.5 > 911.5
+    assert np.isnan(uv[0]).all() and conf[0] > 0.9
+    assert np.isfinite(uv[1]).all()
