@@ -214,6 +214,12 @@ class Px4SimEndpoint:
             return R.MAV_RESULT_ACCEPTED
         return R.MAV_RESULT_UNSUPPORTED
 
+    def pilot_switch(self, main: int = P.MAIN_POSCTL, sub: int = 0) -> None:
+        """What a pilot's RC mode switch does (test hook): leave OFFBOARD for ``main``/``sub`` and hold."""
+        self.main_mode, self.sub_mode = main, sub
+        self._hold_here()
+        self._event(f"pilot: mode {self.mode}")
+
     # ---- flight logic ---------------------------------------------------------------------------
     def _hold_here(self) -> None:
         est = self.world.estimate()

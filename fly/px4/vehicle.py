@@ -231,6 +231,12 @@ class Px4Vehicle:
             self._setpoint_ned = self._hold_here_ned()
 
     def land(self, timeout_s: float = 30.0) -> bool:
+        main, _ = P.decode_custom_mode(self._custom_mode)
+        if self._engaged_offboard and main != P.MAIN_OFFBOARD:
+            # a pilot switched modes or PX4 runs a failsafe: it has control now, we do not fight it
+            log.warning("PX4 is in %s: control handed back, no landing commanded", P.mode_name(self._custom_mode))
+            self._engaged_offboard = False
+            return False
         res = self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
         if res != mavlink.MAV_RESULT_ACCEPTED:
             log.warning("PX4 rejected NAV_LAND (%s)", _result_name(res))

@@ -72,6 +72,25 @@ def test_heartbeat_loss_mid_approach_aborts_and_the_vehicle_ends_held(link, tmp_
     assert sim.mode == "AUTO.LOITER" and sim.world.in_air  # PX4's offboard-loss action holds it
 
 
+@pytest.mark.slow
+def test_pilot_mode_switch_hands_control_back_without_commanding_a_landing(link, tmp_path):
+    make_vehicle, make_sim = link
+    sim = make_sim()
+
+    def pilot():
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not (sim.armed and sim.world.true_state().p_world[2] > 1.5):
+            time.sleep(0.05)
+        sim.pilot_switch()
+
+    threading.Thread(target=pilot, daemon=True).start()
+    res = run_px4_mission(f"udpin:127.0.0.1:{make_vehicle.port}", target_pose=TARGET, allow_arm=True,
+                          out=tmp_path / "f", say=_silent)
+    assert not res.success and "left OFFBOARD" in res.reason
+    assert sim.mode == "POSCTL" and sim.armed and sim.world.in_air  # the pilot flies it, no AUTO.LAND from us
+    assert not any("AUTO.LAND" in e for _, e in sim.events)
+
+
 def test_a_gripper_that_does_not_acknowledge_stops_the_mission_before_take_off(link, tmp_path):
     make_vehicle, make_sim = link
     sim = make_sim()
