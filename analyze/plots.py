@@ -36,24 +36,37 @@ def _save(fig, path: pathlib.Path) -> pathlib.Path:
     return path
 
 
-def plot_tracking(agg: TrackingAggregate, path: pathlib.Path, title: str = "tracking error (estimate - setpoint)") -> pathlib.Path:
-    """Position (and velocity) tracking error vs time to grasp, mean +- std over flights (paper Fig. 4D-G)."""
+def plot_tracking(groups: dict[str, TrackingAggregate] | TrackingAggregate, path: pathlib.Path,
+                  title: str = "tracking error (estimate - setpoint)") -> pathlib.Path:
+    """Position (and velocity) tracking error vs time to grasp, mean +- std over the flights of each
+    group (e.g. one per speed, as the paper's Fig. 4D-G)."""
+    if isinstance(groups, TrackingAggregate):
+        groups = {"all": groups}
     plt = _plt()
-    rows = 2 if len(agg.velocity_mean_m_s) else 1
+    rows = 2 if any(len(a.velocity_mean_m_s) for a in groups.values()) else 1
     fig, axs = plt.subplots(rows, 3, figsize=(11, 3.2 * rows), squeeze=False, sharex=True)
-    for k, ax_name in enumerate(AXES):
-        for r, (m, s, unit, scale) in enumerate([(agg.position_mean_m, agg.position_std_m, "cm", 100.0),
-                                                  (agg.velocity_mean_m_s, agg.velocity_std_m_s, "cm/s", 100.0)][:rows]):
+    for label, agg in groups.items():
+        series = [(agg.position_mean_m, agg.position_std_m), (agg.velocity_mean_m_s, agg.velocity_std_m_s)]
+        for r in range(rows):
+            m, s = series[r]
+            if not len(m):
+                continue
+            for k in range(3):
+                line, = axs[r, k].plot(agg.t_rel_s, 100.0 * m[:, k], label=f"{label} (n = {agg.n_flights})")
+                axs[r, k].fill_between(agg.t_rel_s, 100.0 * (m[:, k] - s[:, k]), 100.0 * (m[:, k] + s[:, k]),
+                                       alpha=0.25, color=line.get_color())
+    for r in range(rows):
+        for k, ax_name in enumerate(AXES):
             ax = axs[r, k]
-            ax.fill_between(agg.t_rel_s, scale * (m[:, k] - s[:, k]), scale * (m[:, k] + s[:, k]), alpha=0.3)
-            ax.plot(agg.t_rel_s, scale * m[:, k])
             ax.axvline(0.0, color="k", lw=0.8, ls="--")
             _readable_y(ax)
             ax.set_title(f"{ax_name} ({'position' if r == 0 else 'velocity'})", fontsize=9)
-            ax.set_ylabel(unit)
+            ax.set_ylabel("cm" if r == 0 else "cm/s")
             if r == rows - 1:
                 ax.set_xlabel("time to grasp (s)")
-    fig.suptitle(f"{title}, n = {agg.n_flights}", fontsize=10)
+    if len(groups) > 1 or next(iter(groups)) != "all":
+        axs[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
 

@@ -269,10 +269,14 @@ def write_plots(analyses: list[FlightAnalysis], summary: dict, out: pathlib.Path
     if rows:
         paths.append(plots.plot_success(rows, out / "success.png"))
     for name, fname in (("estimate", "tracking.png"), ("ground_truth", "tracking_ground_truth.png")):
-        res = [a.tracking[name] for a in analyses if name in a.tracking]
-        if res:
-            paths.append(plots.plot_tracking(aggregate_tracking(res), out / fname,
-                                             title=f"tracking error ({name.replace('_', ' ')} - setpoint)"))
+        by_speed: dict[float, list] = {}
+        for a in analyses:
+            if name in a.tracking:
+                by_speed.setdefault(a.key[1], []).append(a.tracking[name])
+        if by_speed:  # one curve per speed, as the paper's Fig. 4D-G
+            aggs = {f"{v:g} m/s": aggregate_tracking(res) for v, res in sorted(by_speed.items())}
+            paths.append(plots.plot_tracking(aggs, out / fname,
+                                             title=f"tracking error ({name.replace('_', ' ')} - setpoint), mean ± std"))
     curves = [(a.path.name, a.drift.t_rel_s, a.drift.errors_grasp_m) for a in analyses if a.drift]
     if curves:
         paths.append(plots.plot_drift(curves, out / "drift.png"))
