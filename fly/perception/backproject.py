@@ -50,11 +50,21 @@ def depth_at_pixels(depth_m: np.ndarray, uv_px: np.ndarray, window_px: int = 2,
     if foreground_gap_m is None:
         if has.any():
             med[has] = np.nanmedian(patch[has], axis=1)
-    else:
-        for i in np.flatnonzero(has):
-            med[i] = foreground_median(patch[i][np.isfinite(patch[i])], foreground_gap_m)
+    elif has.any():
+        med[has] = foreground_medians(patch[has], foreground_gap_m)
     out[ok] = med
     return out
+
+
+def foreground_medians(patches_m: np.ndarray, gap_m: float) -> np.ndarray:
+    """:func:`foreground_median` of each row of ``patches_m`` (K, n); NaN entries are invalid."""
+    d = np.sort(patches_m, axis=1)                       # NaN sort last
+    jump = np.diff(d, axis=1) > gap_m                    # NaN comparisons are False
+    n_valid = np.isfinite(d).sum(axis=1)
+    first = np.where(jump.any(axis=1), np.argmax(jump, axis=1) + 1, n_valid)   # size of the near cluster
+    rows = np.arange(len(d))
+    lo, hi = d[rows, np.maximum(first - 1, 0) // 2], d[rows, first // 2]         # sorted: median by index
+    return np.where(first > 0, 0.5 * (lo + hi), np.nan)
 
 
 def foreground_median(depths_m: np.ndarray, gap_m: float) -> float:

@@ -319,6 +319,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
     proc_s = 0.0
     t0_ns: int | None = None
     err_rows: list[dict] = []
+    loop_start = time.perf_counter()
     with atomic_output_dir(out, overwrite) as tmp:
         overlay_dir = tmp / "overlays" if opts.overlay_every > 0 else None
         if overlay_dir is not None:
@@ -371,6 +372,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                 w.writeheader()
                 w.writerows(err_rows)
         rate = (n - no_pose) / proc_s if proc_s > 0 else float("nan")
+        loop_s = time.perf_counter() - loop_start
         summary = {
             "producer": "fly perceive", "bag": str(bag), "object": obj.name,
             "source": "oracle" if oracle is not None else "model", "model": None if model is None else str(model),
@@ -378,7 +380,8 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                        "pose": None if track_ is None else track_.topic,
                        "pose_kind": None if track_ is None else track_.kind},
             "frames": n, "frames_without_pose": no_pose, "measured": measured,
-            "processing_rate_hz": None if not np.isfinite(rate) else round(rate, 2),
+            "processing_rate_hz": None if not np.isfinite(rate) else round(rate, 2),   # estimator only
+            "replay_rate_hz": round(n / loop_s, 2) if loop_s > 0 else None,   # with decoding, overlays, I/O
             "errors_vs_distance": errors, "options": _plain(asdict(opts)),
         }
         write_json(tmp / "summary.json", summary)

@@ -105,10 +105,11 @@ def predict_pose(T: SE3, xi: np.ndarray, dt: float, joint_cov: np.ndarray | None
     import gtsam
 
     step = np.asarray(xi, dtype=float) * dt
-    T_pred = T @ SE3.exp(step)
+    E = gtsam.Pose3.Expmap(step)            # C++: much cheaper than SE3.exp on this hot path
+    T_pred = SE3.from_gtsam(T.to_gtsam().compose(E))
     if joint_cov is None:
         return T_pred, None
-    F = np.hstack([SE3.exp(-step).adjoint(), gtsam.Pose3.ExpmapDerivative(step) * dt])
+    F = np.hstack([E.inverse().AdjointMap(), gtsam.Pose3.ExpmapDerivative(step) * dt])
     P = F @ joint_cov @ F.T
     return T_pred, 0.5 * (P + P.T)
 

@@ -103,3 +103,14 @@ def test_depth_on_a_silhouette_uses_the_nearer_cluster():
     uv = np.array([[10.0, 10.0]])         # window: 2 object columns, 3 background columns
     assert depth_at_pixels(D, uv, 2)[0] == pytest.approx(1.5, abs=0.005)
     assert depth_at_pixels(D, uv, 2, foreground_gap_m=None)[0] == pytest.approx(3.0)
+
+
+def test_vectorised_foreground_median_matches_the_scalar_rule(rng):
+    from fly.perception.backproject import foreground_median, foreground_medians
+
+    P = np.where(rng.random((50, 25)) < 0.5, 1.5 + rng.normal(0, 0.003, (50, 25)), 2.0 + rng.random((50, 25)))
+    P[rng.random(P.shape) < 0.2] = np.nan
+    P[0] = np.nan
+    P[0, 3] = 1.7
+    want = [foreground_median(r[np.isfinite(r)], 0.02) for r in P]
+    assert np.allclose(foreground_medians(P, 0.02), want)
