@@ -279,7 +279,16 @@ class Renderer:
         if hit is None:
             H, W = camera.height, camera.width
             v, u = np.mgrid[0:H, 0:W].astype(np.float64)
-            xy = camera.undistort_px(np.stack([u.ravel(), v.ravel()], axis=1)).reshape(H, W, 2)
+            uv = np.stack([u.ravel(), v.ravel()], axis=1)
+            if camera.has_distortion:
+                # iterate to convergence so that projecting a ray lands back on its pixel centre (< 1e-3 px)
+                import cv2
+
+                crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-10)
+                xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), camera.K, camera.dist, None, None, None, crit)
+                xy = xy.reshape(H, W, 2).astype(np.float64)
+            else:
+                xy = camera.undistort_px(uv).reshape(H, W, 2)
             d = np.concatenate([xy, np.ones((H, W, 1))], axis=2)
             du = np.gradient(d, axis=1)
             dv = np.gradient(d, axis=0)

@@ -172,3 +172,14 @@ def test_non_finite_camera_pose_is_refused(small_camera):
     bad = SE3(np.eye(3), [np.nan, 0.0, 1.0])
     with pytest.raises(ValueError, match="T_world_cam is not finite"):
         r.render(small_camera, bad)
+
+
+def test_distorted_camera_rays_project_back_onto_their_pixels():
+    from dataclasses import replace
+
+    cam = replace(load_camera("d455_color").resize(160, 90), distortion=(-0.12, 0.05, 0.001, -0.001, 0.0))
+    r = Renderer(Scene(ground=True))
+    d_cam = r._rays_cam(cam)[0]
+    v, u = np.mgrid[0:90, 0:160]
+    uv, _ = cam.project(d_cam.astype(float))
+    assert np.abs(uv - np.stack([u.ravel(), v.ravel()], axis=1)).max() < 1e-3
