@@ -157,9 +157,17 @@ class SoftBody:
         _, gv, _ = self.cable.length_derivatives(x)
         return self.cable.stiffness_n_m * (self.cable.W.T @ gv)
 
-    def hessian(self, x: np.ndarray, u_m: float = 0.0) -> sp.csr_matrix:
-        """Reduced Hessian d2E/dq2 over the free dofs (CSR, symmetric)."""
+    def hessian(self, x: np.ndarray, u_m: float = 0.0, project: bool = False) -> sp.csr_matrix:
+        """Reduced Hessian d2E/dq2 over the free dofs (CSR, symmetric).
+
+        ``project``: clamp each element Hessian's negative eigenvalues to zero first (a positive
+        semi-definite approximation for Newton steps far from equilibrium, where compressed
+        or strongly rotated elements make the exact Hessian indefinite)."""
         Ke = self._vol[:, None, None] * self.material.element_hessians(self._F(x), self.elements.G)
+        if project:
+            w, V = np.linalg.eigh(0.5 * (Ke + Ke.transpose(0, 2, 1)))
+            if np.any(w < 0):
+                Ke = np.einsum("mij,mj,mkj->mik", V, np.maximum(w, 0.0), V)
         pat = self._pattern
         data = np.bincount(pat.elem_slot, weights=Ke.reshape(-1)[pat.elem_keep], minlength=pat.nnz)
         if self.cable is not None and pat.cable_slot.size:
@@ -176,6 +184,11 @@ class SoftBody:
     def _cable_free_dofs(self) -> np.ndarray:
         cd = self._cable_dofs()
         return cd[np.isin(cd, self.free)]
+
+    def min_area_ratio(self, x: np.ndarray) -> float:
+        """Smallest J = det F over the elements (1 at rest, <= 0 inverted)."""
+        F = self._F(x)
+        return float((F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]).min())
 
     def element_stress(self, x: np.ndarray) -> np.ndarray:
         """Cauchy stress per element (M, 2, 2), Pa."""

@@ -21,7 +21,7 @@ from .config import CameraPlane, GripperConfig, PairConfig, check_winch
 from .fem import SoftBody
 from .finger import body_grad_to_finger, build_finger, tip_point, tip_weights, to_body
 from .objectives import fov_term, grasp_area, signed_inside_m
-from .statics import StaticsError, StaticSolution, adjoint_gradient, solve_statics
+from .statics import StaticsError, StaticSolution, adjoint_gradient, equilibrium_factor, sensitivity, solve_statics
 
 PAIRS = ("front", "rear")
 # which camera planes constrain which pair, per state (paper Fig. 2C-F); the front camera
@@ -68,18 +68,28 @@ class GripperProblem:
         self.mesh = self.body.mesh
         self._tipw = tip_weights(self.mesh)
         self._cache: list[StaticSolution] = []
+        self._tangent: dict[float, np.ndarray] = {}
 
     # -- statics --------------------------------------------------------------------------
     def contraction_m(self, winch_rad: float) -> float:
         return float(winch_rad) * self.cfg.tendon.drum_radius_m
 
     def solve(self, u_m: float) -> StaticSolution:
-        """Equilibrium at contraction ``u_m``, warm-started from the nearest solved contraction."""
+        """Equilibrium at contraction ``u_m``, warm-started from the nearest solved contraction
+        (moved along its tangent dx/du when known: a first-order predictor)."""
         for sol in self._cache:
             if sol.u_m == u_m:
                 return sol
         s = self.cfg.solver
-        x0 = min(self._cache, key=lambda c: abs(c.u_m - u_m)).x if self._cache else None
+        x0 = None
+        if self._cache:
+            near = min(self._cache, key=lambda c: abs(c.u_m - u_m))
+            x0 = near.x
+            tangent = self._tangent.get(near.u_m)
+            if tangent is not None:
+                pred = near.x + tangent * (u_m - near.u_m)
+                if np.isfinite(self.body.energy(pred, u_m)):
+                    x0 = pred
         try:
             sol = solve_statics(self.body, u_m, x0, s.gtol_n, s.max_newton_iter)
         except StaticsError:
@@ -88,8 +98,15 @@ class GripperProblem:
             sol = solve_statics(self.body, u_m, None, s.gtol_n, s.max_newton_iter)
         self._cache.append(sol)
         if len(self._cache) > 64:
-            self._cache.pop(0)
+            self._tangent.pop(self._cache.pop(0).u_m, None)
         return sol
+
+    def _factor(self, sol: StaticSolution):
+        """Hessian factorisation at an equilibrium; also stores its tangent dx/du for warm starts."""
+        lu = equilibrium_factor(self.body, sol)
+        if sol.u_m not in self._tangent:
+            self._tangent[sol.u_m] = sensitivity(self.body, sol, lu)
+        return lu
 
     # -- geometry in the body frame -------------------------------------------------------
     def pair(self, name: str) -> PairConfig:
@@ -137,7 +154,8 @@ class GripperProblem:
             g = body_grad_to_finger(dpts, self.pair(cam_name), tilt).reshape(len(self.pair(cam_name).lateral_y_m), -1, 2)
             dJ_dx[cam_name] += o.fov_weight * g.sum(axis=0)
         r = self.cfg.tendon.drum_radius_m
-        grad = np.array([r * adjoint_gradient(self.body, sols[p], dJ_dx[p].ravel()) for p in PAIRS])
+        grad = np.array([r * adjoint_gradient(self.body, sols[p], dJ_dx[p].ravel(), self._factor(sols[p]))
+                         for p in PAIRS])
         return Evaluation(float(J), grad, area, fov, sum(s.iterations for s in sols.values()))
 
     # -- optimisation ---------------------------------------------------------------------

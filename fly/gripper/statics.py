@@ -75,8 +75,10 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
     if not np.isfinite(E):
         raise StaticsError("the start shape has inverted elements")
     norms: list[float] = []
+    jmin = body.min_area_ratio(x)
     max_mu, mu_prev, cuts, converged, it = 0.0, 0.0, 0, False, 0
     decs: list[float] = []
+    projected = 0
     # energies below this are round-off: E sums element terms of size ~ mu * volume
     e_noise = 64 * np.finfo(float).eps * body.energy_scale_j
     for it in range(max_iter + 1):
@@ -89,9 +91,19 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
         if it == max_iter:
             break
         H = body.hessian(x, u_m)
-        # start from a tenth of the last mu (Levenberg-Marquardt style) to save refactorisations
         scale = float(np.abs(H.diagonal()).mean())
-        lu, mu = _regularised_factor(H, scale, mu_prev / 10.0 if mu_prev > 1e-8 * scale else 0.0)
+        try:
+            lu, pd = factor_spd(H)
+        except RuntimeError:
+            pd = False
+        if pd:
+            mu = 0.0
+        else:
+            # indefinite: project the element Hessians to PSD, then add mu I only if still needed
+            # (mu starts from a tenth of the last one, Levenberg-Marquardt style)
+            H = body.hessian(x, u_m, project=True)
+            projected += 1
+            lu, mu = _regularised_factor(H, scale, mu_prev / 10.0 if mu_prev > 1e-8 * scale else 0.0)
         mu_prev = mu
         max_mu = max(max_mu, mu)
         d = -lu.solve(g)
@@ -108,7 +120,9 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
             xt = x.copy()
             xt[free] += t * d
             Et = body.energy(xt, u_m)
-            if np.isfinite(Et):
+            # also refuse steps that more than halve the smallest element area ratio: a linearised
+            # step of a large rotation nearly inverts elements and strands Newton in indefinite states
+            if np.isfinite(Et) and body.min_area_ratio(xt) >= 0.5 * jmin:
                 if Et <= E + 1e-4 * t * slope:
                     break
                 # round-off regime: E no longer resolves the decrease, use the gradient instead
@@ -121,6 +135,7 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
                     raise StaticsError(f"line search failed at Newton iteration {it} (|g| = {gn:.3g} N)")
                 return StaticSolution(x, u_m, False, it, tuple(norms), max_mu, cuts, tuple(decs))
         x, E = xt, Et
+        jmin = body.min_area_ratio(x)
     sol = StaticSolution(x, u_m, converged, it, tuple(norms), max_mu, cuts, tuple(decs))
     if not converged and raise_on_fail:
         raise StaticsError(f"Newton did not converge in {max_iter} iterations (|g| = {norms[-1]:.3g} N, "
@@ -128,16 +143,24 @@ def solve_statics(body: SoftBody, u_m: float, x0: np.ndarray | None = None, gtol
     return sol
 
 
-def sensitivity(body: SoftBody, sol: StaticSolution) -> np.ndarray:
+def equilibrium_factor(body: SoftBody, sol: StaticSolution):
+    """Factorisation of the (unregularised) Hessian at an equilibrium, for sensitivities and adjoints."""
+    lu, pd = factor_spd(body.hessian(sol.x, sol.u_m))
+    if not pd:
+        raise StaticsError("the Hessian at the equilibrium is not positive definite (unstable equilibrium)")
+    return lu
+
+
+def sensitivity(body: SoftBody, sol: StaticSolution, lu=None) -> np.ndarray:
     """dx/du (2N,) at an equilibrium (direct method; clamped dofs have zero sensitivity)."""
-    lu, _ = factor_spd(body.hessian(sol.x, sol.u_m))
+    lu = lu or equilibrium_factor(body, sol)
     out = np.zeros(body.n_dofs)
     out[body.free] = -lu.solve(body.dgrad_du(sol.x, sol.u_m)[body.free])
     return out
 
 
-def adjoint_gradient(body: SoftBody, sol: StaticSolution, dJ_dx: np.ndarray) -> float:
+def adjoint_gradient(body: SoftBody, sol: StaticSolution, dJ_dx: np.ndarray, lu=None) -> float:
     """dJ/du = -lambda . dG/du with H lambda = dJ/dx (free dofs), for an objective J(x(u))."""
-    lu, _ = factor_spd(body.hessian(sol.x, sol.u_m))
+    lu = lu or equilibrium_factor(body, sol)
     lam = lu.solve(np.asarray(dJ_dx)[body.free])
     return float(-lam @ body.dgrad_du(sol.x, sol.u_m)[body.free])
