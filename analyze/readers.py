@@ -206,6 +206,21 @@ def _ned_topic(data: dict, topic: str) -> tuple[dict, np.ndarray | None, np.ndar
     return d, _vec(d, ("x", "y", "z"), "position"), _vec(d, ("vx", "vy", "vz"), "velocity")
 
 
+VELOCITY_FRAME_BODY_FRD = 3  # vehicle_odometry.velocity_frame: BODY_FRD in both layouts (pre-1.14 BODY_FRAME_FRD)
+
+
+def _body_velocity_to_world(v: np.ndarray, q_ned_frd: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """Rows with ``velocity_frame == BODY_FRD`` rotated into the world (NED/FRD world) frame."""
+    from scipy.spatial.transform import Rotation
+
+    body = (frame == VELOCITY_FRAME_BODY_FRD) & np.all(np.isfinite(q_ned_frd), axis=1)
+    if not body.any():
+        return v
+    out = v.copy()
+    out[body] = Rotation.from_quat(q_ned_frd[body][:, [1, 2, 3, 0]]).apply(v[body])
+    return out
+
+
 def quat_ned_frd_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
     """PX4 attitude quaternions (FRD body in NED, wxyz; (N, 4)) -> FLU body in ENU, wxyz (NaN rows stay NaN)."""
     from scipy.spatial.transform import Rotation
@@ -239,7 +254,12 @@ def read_ulog(path: pathlib.Path) -> LogData:
     t0_us = ulog.start_timestamp
 
     def t_of(d: dict) -> np.ndarray:
-        return (np.asarray(d["timestamp"], dtype=float) - t0_us) * 1e-6
+        # timestamp_sample (when the measurement was taken) where the topic has it, else the publish time
+        t_us = np.asarray(d["timestamp"], dtype=float)
+        if "timestamp_sample" in d:
+            ts = np.asarray(d["timestamp_sample"], dtype=float)
+            t_us = np.where(ts > 0, ts, t_us)
+        return (t_us - t0_us) * 1e-6
 
     att = data.get("vehicle_attitude")
     trajs: dict[str, Trajectory] = {}
@@ -255,6 +275,8 @@ def read_ulog(path: pathlib.Path) -> LogData:
         elif q is None and "heading" in d:
             h = np.asarray(d["heading"], dtype=float)
             q = np.column_stack([np.cos(h / 2), np.zeros_like(h), np.zeros_like(h), np.sin(h / 2)])
+        if v_ned is not None and q is not None and "velocity_frame" in d:
+            v_ned = _body_velocity_to_world(v_ned, q, np.asarray(d["velocity_frame"]))
         q_enu = None if q is None else quat_ned_frd_to_enu_flu(q)
         trajs[name] = Trajectory.build(name, t, frames.ned_to_enu(p_ned), q_enu,
                                        None if v_ned is None else frames.ned_to_enu(v_ned))

@@ -25,7 +25,9 @@ def test_ulog_positions_and_setpoints_are_converted_from_ned_to_enu(tmp_path, la
         np.testing.assert_allclose(tr.positions_xyz, p_enu, atol=1e-5)
         assert tr.positions_xyz[0, 2] == pytest.approx(2.0, abs=1e-5)  # 2 m up, not down
         np.testing.assert_allclose(tr.velocities_xyz[:, :2], truth["v_ned"][:, [1, 0]], atol=1e-5)
-    np.testing.assert_allclose(log.trajectory("visual_odometry").positions_xyz, p_enu + [0.05, 0.05, -0.05], atol=1e-5)
+    vo = log.trajectory("visual_odometry")
+    np.testing.assert_allclose(vo.positions_xyz, p_enu + [0.05, 0.05, -0.05], atol=1e-5)
+    np.testing.assert_allclose(vo.velocities_xyz[:, :2], truth["v_ned"][:, [1, 0]], atol=1e-5)  # 1.14: body FRD
     # body x (forward) points along the velocity in ENU too
     fwd = Rotation.from_quat(log.trajectory("odometry").orientations_quat_wxyz[:, [1, 2, 3, 0]]).apply([1, 0, 0])
     v = log.trajectory("odometry").velocities_xyz

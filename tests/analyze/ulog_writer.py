@@ -61,7 +61,8 @@ LOCAL_POSITION = ["uint64_t timestamp", "float x", "float y", "float z", "float 
 ATTITUDE = ["uint64_t timestamp", "float[4] q"]
 ODOMETRY_PRE_114 = ["uint64_t timestamp", "float x", "float y", "float z", "float[4] q", "float vx", "float vy",
                     "float vz", "uint8_t local_frame"]
-ODOMETRY_114 = ["uint64_t timestamp", "float[3] position", "float[4] q", "float[3] velocity", "uint8_t pose_frame"]
+ODOMETRY_114 = ["uint64_t timestamp", "uint64_t timestamp_sample", "float[3] position", "float[4] q",
+                "float[3] velocity", "uint8_t pose_frame", "uint8_t velocity_frame"]
 TRAJ_SETPOINT_PRE_114 = ["uint64_t timestamp", "float x", "float y", "float z", "float yaw", "float vx", "float vy",
                          "float vz"]
 TRAJ_SETPOINT_114 = ["uint64_t timestamp", "float[3] position", "float[3] velocity", "float[3] acceleration",
@@ -84,8 +85,12 @@ def synthetic_px4_flight(path, layout: str = "1.14", with_setpoints: bool = True
     topics = {"vehicle_local_position": (LOCAL_POSITION, np.column_stack([t_us, p, v, yaw])),
               "vehicle_attitude": (ATTITUDE, np.column_stack([t_us, q]))}
     if layout == "1.14":
-        topics["vehicle_odometry"] = (ODOMETRY_114, np.column_stack([t_us, p, q, v, np.ones(n)]))
-        topics["vehicle_visual_odometry"] = (ODOMETRY_114, np.column_stack([t_us, p + 0.05, q, v, np.ones(n)]))
+        # odometry: NED velocity, sampled 5 ms before publishing; visual odometry: body-frame (FRD) velocity
+        v_body = np.column_stack([np.hypot(v[:, 0], v[:, 1]), np.zeros(n), v[:, 2]])  # heading = direction of flight
+        topics["vehicle_odometry"] = (ODOMETRY_114, np.column_stack([t_us + 5000, t_us, p, q, v, np.ones(n),
+                                                                     np.ones(n)]))
+        topics["vehicle_visual_odometry"] = (ODOMETRY_114, np.column_stack([t_us, t_us, p + 0.05, q, v_body,
+                                                                            np.ones(n), np.full(n, 3)]))
         if with_setpoints:
             topics["trajectory_setpoint"] = (TRAJ_SETPOINT_114, np.column_stack([t_us, sp, v, np.zeros((n, 3)), yaw]))
     else:
