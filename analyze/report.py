@@ -49,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softdrone_core.errors import AnalyzeInputError
+from softdrone_core.errors import AnalyzeInputError, InputError
 from softdrone_core.io import atomic_output_dir, atomic_write_text, check_output, write_json, write_yaml
 from softdrone_core.progress import track
 
@@ -152,7 +152,7 @@ def summarize(inputs: list[pathlib.Path], analyses: list[FlightAnalysis], window
         "inputs": [str(p) for p in inputs],
         "options": {"window_s": window_s},
         "flights": [a.summary() for a in analyses],
-        "success_table": [r.as_dict() for r in success_table([a.metadata for a in analyses])],
+        "success_table": [r.as_dict() for r in success_table([a.metadata for a in analyses if a.metadata])],
         "tables": build_tables(analyses),
         "tracking_curves": curves,
         "plots": [],
@@ -291,12 +291,27 @@ def write_plots(analyses: list[FlightAnalysis], summary: dict, out: pathlib.Path
     return paths
 
 
+def _analyze_or_note(path: pathlib.Path, window_s: float | None) -> FlightAnalysis:
+    """A damaged flight does not stop a campaign report: it is listed with the reason (and still counted
+    in the success table when its flight.yaml is readable)."""
+    from softdrone_core import flightlog
+
+    try:
+        return analyze_flight(path, window_s=window_s)
+    except InputError as exc:
+        try:
+            meta = flightlog.read_metadata(path)
+        except InputError:
+            meta = {}
+        return FlightAnalysis(path, meta, None, None, notes=(f"unreadable: {exc}",))
+
+
 def run_report(inputs: list[pathlib.Path], out: pathlib.Path, overwrite: bool = False,
                window_s: float | None = WINDOW_S) -> ReportResult:
     """Analyse flight folders / campaign folders ``inputs`` and write the report folder ``out``."""
     out = check_output(out, overwrite)  # fail before the (long) analysis, not after
     flights = find_flights([pathlib.Path(p) for p in inputs])
-    analyses = [analyze_flight(f, window_s=window_s) for f in track(flights, "analysing flights")]
+    analyses = [_analyze_or_note(f, window_s) for f in track(flights, "analysing flights")]
     summary = summarize([pathlib.Path(p) for p in inputs], analyses, window_s)
     with atomic_output_dir(out, overwrite) as tmp:
         plot_paths = write_plots(analyses, summary, tmp)

@@ -127,3 +127,22 @@ def test_cli_pose_and_bounds(cli, campaign):
     assert code == 0 and "longitudinal +2.00" in out
     code, out, _ = cli("analyze", "bounds", "--object", "medkit", "--flight", campaign / "f3")
     assert code == 0 and "medkit: bounds longitudinal +5.20" in out and "worst case" in out
+
+
+def test_a_damaged_flight_is_listed_with_its_reason_and_the_report_goes_on(campaign, tmp_path):
+    import shutil
+
+    from analyze.readers import LogReadError, load_log
+
+    camp = tmp_path / "camp"
+    for name in ("f0", "f2"):
+        shutil.copytree(campaign / name, camp / name)
+    mcap = next((camp / "f2" / "bag").glob("*.mcap"))
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 3])
+    with pytest.raises(LogReadError, match="cannot read the bag"):
+        load_log(camp / "f2")
+    res = run_report([camp], tmp_path / "rep")
+    bad = next(f for f in res.summary["flights"] if f["path"].endswith("f2"))
+    assert bad["drift"] is None and bad["notes"][0].startswith("unreadable:")
+    assert sum(r["trials"] for r in res.summary["success_table"]) == 2  # its flight.yaml still counts
+    assert "unreadable" in res.md_path.read_text()
