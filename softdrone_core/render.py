@@ -428,7 +428,7 @@ class Renderer:
                 continue
             k = s_idx[a0:a1]
             Tl = part.T_local_world
-            p_l = (p_w[k].astype(float) @ Tl.R.T + Tl.t).astype(np.float32)
+            p_l = p_w[k] @ Tl.R.T.astype(np.float32) + Tl.t.astype(np.float32)
             n_w = n_static[idx[k]]
             n_l = n_w @ Tl.R.T.astype(np.float32)
             if part.label == LABEL_BOARD:
@@ -438,7 +438,7 @@ class Renderer:
             normals[k] = n_w
         o_idx = np.flatnonzero(is_obj)
         if len(o_idx):
-            p_o = (T_ow @ p_w[o_idx].astype(float)).astype(np.float32)
+            p_o = p_w[o_idx] @ T_ow.R.T.astype(np.float32) + T_ow.t.astype(np.float32)
             n_obj = ro["primitive_normals"][idx[o_idx]]
             if self.scene.obj.shape == "cylinder":
                 n_obj = _smooth_cylinder_normals(self.scene.obj, p_o, n_obj)
@@ -457,7 +457,7 @@ class Renderer:
                 ps = p_w[lit] + 1e-3 * normals[lit]
                 sh = self._occluded(self._static, ps, np.broadcast_to(L, ps.shape))
                 if self._object is not None:
-                    sh |= self._occluded(self._object, (ps.astype(float) @ T_ow.R.T + T_ow.t).astype(np.float32),
+                    sh |= self._occluded(self._object, ps @ T_ow.R.T.astype(np.float32) + T_ow.t.astype(np.float32),
                                          np.broadcast_to(T_ow.rotate(L).astype(np.float32), ps.shape))
                 ndl[lit[sh]] = 0.0
         shade = light.ambient + light.intensity * ndl
