@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from .common import print_outputs
+from .common import console, print_outputs
 
 gripper_app = typer.Typer(help="Soft gripper FEM: optimal winch angles per grasp phase, finger shape plots.",
                           no_args_is_help=True)
@@ -24,9 +24,12 @@ def optimize(
 
     Example: softdrone fly gripper optimize --out gripper_states.yaml --plot gripper_states.png
     """
-    from fly.gripper.run import run_optimize
+    from fly.gripper.run import run_optimize, summary_lines
 
-    print_outputs("gripper states", run_optimize(config, out, overwrite, plot))
+    outputs, result = run_optimize(config, out, overwrite, plot)
+    for line in summary_lines(result):
+        console.print(line, highlight=False, soft_wrap=True)
+    print_outputs("gripper states", outputs)
 
 
 @gripper_app.command("show")

@@ -61,8 +61,21 @@ def _shown_path(p: pathlib.Path) -> str:
         return str(p)
 
 
+def summary_lines(result: GripperStates) -> list[str]:
+    """One line per state: winch angles, grasp area, camera clearances, convergence."""
+    lines = []
+    for name in STATE_ORDER:
+        r = result.states[name]
+        lines.append(f"{name:11s} winch front {r.front_winch_rad:5.3f} rear {r.rear_winch_rad:5.3f} rad | "
+                     f"area {r.grasp_area_m4:.2e} m^4 | outside D455 {r.clearance_m['front'] * 1e3:+.1f} mm, "
+                     f"T265 {r.clearance_m['rear'] * 1e3:+.1f} mm | "
+                     f"{'converged' if r.converged else 'NOT converged'} ({r.optimiser_iterations} it)")
+    lines.append(f"{result.n_nodes}-node finger mesh, {result.seconds:.2f} s")
+    return lines
+
+
 def run_optimize(config_path: str | pathlib.Path | None, out: str | pathlib.Path, overwrite: bool = False,
-                 plot_path: str | pathlib.Path | None = None) -> dict[str, pathlib.Path]:
+                 plot_path: str | pathlib.Path | None = None) -> tuple[dict[str, pathlib.Path], GripperStates]:
     """Optimise the gripper states of a config and write the states file (and a PNG if asked)."""
     cpath = pathlib.Path(config_path) if config_path else default_gripper_config_path()
     out_p = check_output(out, overwrite)
@@ -75,7 +88,7 @@ def run_optimize(config_path: str | pathlib.Path | None, out: str | pathlib.Path
         angles = {n: (result.states[n].front_winch_rad, result.states[n].rear_winch_rad) for n in STATE_ORDER}
         atomic_write_bytes(plot_p, plot_states_png(GripperProblem(cfg), angles), overwrite=True)
         outputs["plot"] = plot_p
-    return outputs
+    return outputs, result
 
 
 def run_show(config_path: str | pathlib.Path | None, states_path: str | pathlib.Path | None,

@@ -99,3 +99,35 @@ def test_large_contraction_from_rest_needs_and_survives_regularisation(coarse_cf
     sol = solve_statics(body, 0.06)                              # the full winch range in one solve
     assert sol.converged and sol.grad_norms[-1] <= coarse_cfg.solver.gtol_n
     assert np.all(np.linalg.det(body._F(sol.x)) > 0)
+
+
+def test_gravity_makes_the_unloaded_finger_sag_downwards_in_the_body_frame(coarse_cfg):
+    from dataclasses import replace
+
+    from fly.gripper.optimize import GripperProblem
+
+    heavy = replace(coarse_cfg, material=replace(coarse_cfg.material, gravity=True, density_kg_m3=1000.0))
+    prob = GripperProblem(heavy)
+    sol = prob.solve(0.0)
+    assert sol.converged and sol.iterations > 0
+    rest_tip = prob.tip_body("front", prob.body.rest)
+    tip = prob.tip_body("front", sol.x)
+    assert tip[2] < rest_tip[2]                                   # body -z
+    assert np.linalg.norm(tip - rest_tip) < 0.02                  # a sag, not a collapse
+    m = 1000.0 * heavy.finger.depth_m * prob.body.elements.area.sum()
+    from fly.gripper.finger import body_grad_to_finger
+
+    # total weight m g along body -z, expressed in the (tilted, mirrored) finger frame
+    weight_finger = body_grad_to_finger(np.array([[0.0, 0.0, -m * 9.80665]]), prob.pair("front"),
+                                        heavy.placement.base_tilt_deg)[0]
+    assert prob.body.f_ext.reshape(-1, 2).sum(axis=0) == pytest.approx(weight_finger)
+
+
+def test_newton_that_runs_out_of_iterations_says_so(coarse_cfg):
+    from fly.gripper.statics import StaticsError
+
+    body = build_finger(coarse_cfg)
+    with pytest.raises(StaticsError, match="did not converge in 2 iterations"):
+        solve_statics(body, 0.05, max_iter=2)
+    sol = solve_statics(body, 0.05, max_iter=2, raise_on_fail=False)
+    assert not sol.converged and len(sol.grad_norms) == 3
