@@ -142,42 +142,61 @@ def snap_cost(coeffs: np.ndarray, t_f: float) -> float:
     return float(np.einsum("ia,ij,ja->", coeffs, Q_SNAP, coeffs)) * (2.0 / t_f) ** 7
 
 
+# The six end-point rows (t = 0 and t_f) do not depend on the grasp time: every c
+# with A_e c = b_e is c = P b + N z (P the pseudo-inverse of A_e padded to the 9
+# rows of b, N an orthonormal basis of null(A_e), 11 x 5). With z = W u,
+# W = (N^T Q N)^-1/2, the snap cost becomes |u + R b|^2 + const (R = W N^T Q P).
+_END_IDX = np.r_[0:3, 6:9]
+_A_E = np.concatenate([_A_START, _A_END])
+_P9 = np.zeros((N_COEFF, N_CONSTRAINTS))
+_P9[:, _END_IDX] = np.linalg.pinv(_A_E)
+_N_E = np.linalg.svd(_A_E)[2][len(_END_IDX):].T
+_evals, _evecs = np.linalg.eigh(_N_E.T @ _Q_NORM @ _N_E)
+_W = _evecs @ np.diag(_evals ** -0.5) @ _evecs.T
+_NW = _N_E @ _W
+_R = _W @ _N_E.T @ _Q_NORM @ _P9
+
+
 class CvxpyMinSnap:
     """The min-snap QP as a parametrised cvxpy problem (compiled once, re-solved fast).
 
-    Parameters are the grasp-time rows of the constraint matrix (the end-point
-    rows are constants) and the right-hand side b; the objective uses a constant
-    factor L with L^T L = Q (scaled), so the problem is DPP and cvxpy caches its
-    canonicalisation across solves.
+    The same QP as :func:`solve_kkt`, in the coordinates above: the end-point
+    constraints hold by construction and the cost is whitened, so the problem
+    cvxpy sees is min |u + r|^2 s.t. M u = e, with parameters M = A_g N W (the
+    grasp-time rows), e = b_g - A_g P b and r = R b. (Posed directly in the 11
+    Legendre coefficients, whose snap weights span 6 orders of magnitude,
+    Clarabel stalls on some right-hand sides and agrees with the KKT solve only
+    to 1e-3 on others.) It is DPP, so cvxpy canonicalises it once.
     """
 
     def __init__(self, n_axes: int = 3, solver: str = "CLARABEL") -> None:
         import cvxpy as cp
 
         self.solver = solver
-        self.c = cp.Variable((N_COEFF, n_axes))
-        self.A_g = cp.Parameter((3, N_COEFF))
-        self.b = cp.Parameter((N_CONSTRAINTS, n_axes))
-        D4 = _derivative_matrix(4)[: N_COEFF - 4]
-        G_sqrt = np.sqrt([2.0 / (2 * k + 1) for k in range(N_COEFF - 4)]).reshape(-1, 1)
-        L = G_sqrt * D4 / np.sqrt(_Q_SCALE)  # L^T L = Q / scale
-        cons = [_A_START @ self.c == self.b[0:3], self.A_g @ self.c == self.b[3:6], _A_END @ self.c == self.b[6:9]]
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(L @ self.c)), cons)
+        n = _N_E.shape[1]
+        self.u = cp.Variable((n, n_axes))
+        self.M = cp.Parameter((3, n))
+        self.e = cp.Parameter((3, n_axes))
+        self.r = cp.Parameter((n, n_axes))
+        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.u + self.r)), [self.M @ self.u == self.e])
         if not self.problem.is_dpp():
             raise RuntimeError("min-snap problem is not DPP")
 
     def solve(self, tau_g: float, b: np.ndarray) -> np.ndarray:
         """Legendre coefficients (11 x n_axes); the first call compiles, later calls re-solve."""
         _check_tau(tau_g)
-        self.A_g.value = grasp_rows(tau_g)
-        self.b.value = np.asarray(b, dtype=float)
-        opts = {}
-        if self.solver == "CLARABEL":
-            opts = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-        self.problem.solve(solver=self.solver, **opts)
-        if self.c.value is None or self.problem.status not in ("optimal", "optimal_inaccurate"):
+        b = np.asarray(b, dtype=float)
+        scale = float(np.abs(b).max()) or 1.0  # the minimiser is linear in b: solve for b / scale
+        b = b / scale
+        A_g = grasp_rows(tau_g)
+        c_e = _P9 @ b
+        self.M.value = A_g @ _NW
+        self.e.value = b[3:6] - A_g @ c_e
+        self.r.value = _R @ b
+        self.problem.solve(solver=self.solver)
+        if self.u.value is None or self.problem.status not in ("optimal", "optimal_inaccurate"):
             raise RuntimeError(f"cvxpy min-snap solve failed: {self.problem.status}")
-        return np.array(self.c.value)
+        return (c_e + _NW @ self.u.value) * scale
 
 
 class Polynomial3:

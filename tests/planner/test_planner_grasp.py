@@ -52,14 +52,15 @@ def test_grasp_offset_is_configurable():
     assert traj.sample(traj.t_grasp_s).p_world[2] == pytest.approx(0.75 + 0.30, abs=1e-9)
 
 
-def test_cvxpy_planned_grasp_agrees_with_kkt():
-    req = _static_request(1.25)
+@pytest.mark.parametrize("speed", [0.5, 1.25, 3.0])
+def test_cvxpy_planned_grasp_agrees_with_kkt_to_1e6(speed):
+    req = _static_request(speed)
     a = plan_grasp(req)
     b = plan_grasp(req, solver=CvxpyMinSnap())
     for t in np.linspace(a.t0_s, a.t_end_s, 23):
         sa, sb = a.sample(t), b.sample(t)
-        np.testing.assert_allclose(sa.p_world, sb.p_world, atol=1e-6)
-        np.testing.assert_allclose(sa.a_world, sb.a_world, atol=1e-6)
+        for name in ("p_world", "v_world", "a_world", "j_world"):
+            np.testing.assert_allclose(getattr(sa, name), getattr(sb, name), atol=1e-6, rtol=0)
 
 
 def test_moving_frame_inverse_round_trips(rng):

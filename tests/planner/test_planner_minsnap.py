@@ -45,13 +45,15 @@ def test_kkt_solution_is_the_constrained_minimum_of_snap(rng):
 
 def test_cvxpy_and_kkt_solvers_agree_to_1e6(rng):
     solver = CvxpyMinSnap()
-    for tau_g, t_f in ((0.3, 4.0), (0.65, 9.0), (0.8, 2.5)):
+    for tau_g, t_f in ((0.3, 4.0), (0.65, 9.0), (0.8, 2.5), (0.15, 6.0), (0.85, 11.0)):
         b = constraint_rhs(*_boundary(rng), t_f)
         p_kkt = Polynomial3(solve_kkt(tau_g, b), t_f)
         p_cvx = Polynomial3(solver.solve(tau_g, b), t_f)
         ts = np.linspace(0.0, t_f, 101)
         for n in range(4):
-            np.testing.assert_allclose(p_cvx.sample(ts, n), p_kkt.sample(ts, n), atol=1e-6, rtol=0)
+            want = p_kkt.sample(ts, n)
+            # random boundary states give jerks of ~1e3 m/s^3: 1e-6 relative to the size of the values
+            np.testing.assert_allclose(p_cvx.sample(ts, n), want, atol=1e-6 * max(1.0, np.abs(want).max()), rtol=0)
 
 
 def test_polynomial_derivatives_match_finite_differences(rng):
