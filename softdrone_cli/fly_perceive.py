@@ -28,6 +28,7 @@ def register(app: typer.Typer) -> None:
         overlay_every: int = typer.Option(1, "--overlay-every", help="Write every n-th overlay PNG (0: none)."),
         max_frames: int = typer.Option(None, "--max-frames", help="Stop after this many colour frames."),
         backend: str = typer.Option("onnxruntime", "--backend", help="Model runtime: onnxruntime or torch."),
+        flight_log: bool = typer.Option(True, "--flight-log/--no-flight-log", help="Also write OUT/flight (MCAP flight log)."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output folder."),
     ) -> None:
         """Replay a bag through keypoints -> TLS registration -> fixed-lag smoother; estimates CSV, overlays, errors.
@@ -41,7 +42,8 @@ def register(app: typer.Typer) -> None:
         oracle_cfg = from_dict({"pixel_sigma_px": pixel_noise, "dropout_prob": dropout, "outlier_prob": outlier_rate,
                                 "seed": seed}, OracleConfig, source="--pixel-noise/--dropout/--outlier-rate")
         opts = PerceiveOptions(color_topic=color_topic, depth_topic=depth_topic, pose_topic=pose_topic,
-                               overlay_every=overlay_every, max_frames=max_frames, oracle=oracle_cfg, backend=backend)
+                               overlay_every=overlay_every, max_frames=max_frames, oracle=oracle_cfg, backend=backend,
+                               flight_log=flight_log)
         out_dir = out if out is not None else bag.parent / f"{bag.stem}_perceive"
         res = run_perceive(bag, out_dir, object_name, model=model, oracle=oracle, truth=truth, options=opts,
                            overwrite=overwrite)
@@ -57,4 +59,6 @@ def register(app: typer.Typer) -> None:
         paths = {"estimates": res.estimates_csv, "summary": res.summary_json}
         if res.overlays is not None:
             paths["overlays"] = res.overlays
+        if res.flight_log is not None:
+            paths["flight log"] = res.flight_log
         print_outputs("perceive", paths)

@@ -29,3 +29,18 @@ def world_object_pose(T_world_body: SE3, T_body_camera: SE3, T_camera_object: SE
         A = T_body_object.inverse().adjoint()
         cov = cov + A @ np.asarray(cov_world_body, dtype=float).reshape(6, 6) @ A.T
     return T, 0.5 * (cov + cov.T)
+
+
+def ros_pose_covariance(T: SE3, cov_rot_first: np.ndarray) -> np.ndarray:
+    """Our 6x6 covariance (rotation first, right perturbation) -> ROS ``PoseWithCovariance`` order.
+
+    ROS lists ``[x, y, z, rx, ry, rz]`` with position and rotation errors in the
+    parent (world) axes; ``T Exp([dw, dv]) ~ (R (I + hat(dw)), t + R dv)`` so both
+    blocks rotate by R, then the blocks swap places.
+    """
+    C = np.asarray(cov_rot_first, dtype=float).reshape(6, 6)
+    J = np.zeros((6, 6))
+    J[:3, 3:] = T.R       # position  <- right-perturbation translation
+    J[3:, :3] = T.R       # rotation  <- right-perturbation rotation
+    out = J @ C @ J.T
+    return 0.5 * (out + out.T)

@@ -13,11 +13,14 @@ smoothed estimate, status - the estimator's, or ``no_pose`` where odometry does 
 cover the frame - and timings), ``errors.csv`` + the error-vs-distance
 table in ``summary.json`` when there is ground truth (the paper's Fig. 3E-F),
 ``overlays/*.png`` (detected keypoints, the CAD keypoints reprojected with the
-measured and the smoothed pose), ``summary.json`` (rate, counts, resolved options).
+measured and the smoothed pose), ``summary.json`` (rate, counts, resolved options),
+``flight/`` (a ``softdrone.flight/1`` log: the camera/body pose as odometry, target
+measurements, estimates and ground truth, so ``softdrone analyze`` reads the replay).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import pathlib
@@ -31,12 +34,14 @@ import numpy as np
 from softdrone_core.bag_read import BagReadError, guess_topics, iter_synced, list_topics, read_camera_info
 from softdrone_core.camera import PinholeCamera, load_drone
 from softdrone_core.errors import FlightInputError
+from softdrone_core.flightlog import FlightLogWriter
 from softdrone_core.io import atomic_output_dir, check_output, write_json
 from softdrone_core.objects import ObjectModel, load_object
 from softdrone_core.progress import track
 from softdrone_core.transforms import SE3, interpolate
 
 from .estimator import EstimatorConfig, TargetEstimator
+from .global_pose import ros_pose_covariance
 from .keypoint_sources import KeypointSource, ModelSource, ModelSourceConfig, OracleConfig, OracleKeypointSource
 from .types import CameraFrame, MeasurementRecord, TargetEstimate
 
@@ -251,6 +256,7 @@ class PerceiveOptions:
     oracle: OracleConfig = field(default_factory=OracleConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     backend: str = "onnxruntime"               # model runtime: onnxruntime | torch
+    flight_log: bool = True                    # also write OUT/flight/ (softdrone.flight/1: MCAP bag + flight.yaml)
 
 
 @dataclass(frozen=True)
@@ -259,6 +265,7 @@ class PerceiveResult:
     estimates_csv: pathlib.Path
     summary_json: pathlib.Path
     overlays: pathlib.Path | None
+    flight_log: pathlib.Path | None
     frames: int
     measured: int
     rate_hz: float
@@ -320,10 +327,12 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
     t0_ns: int | None = None
     err_rows: list[dict] = []
     loop_start = time.perf_counter()
-    with atomic_output_dir(out, overwrite) as tmp:
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(atomic_output_dir(out, overwrite))
         overlay_dir = tmp / "overlays" if opts.overlay_every > 0 else None
         if overlay_dir is not None:
             overlay_dir.mkdir()
+        log = stack.enter_context(FlightLogWriter(tmp / "flight")) if opts.flight_log else None
         with open(tmp / "estimates.csv", "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(CSV_FIELDS)
@@ -355,6 +364,8 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                 if on_frame is not None:
                     on_frame(e)
                 T_world_cam = T_wb @ T_body_camera
+                if log is not None:
+                    _log_frame(log, t_s, T_wb, rec, e, gt)
                 if gt is not None:
                     err_rows.append(_errors(gt, T_world_cam, rec, e, stamp_ns))
                 if overlay_dir is not None and n % opts.overlay_every == 0:
@@ -385,8 +396,26 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
             "errors_vs_distance": errors, "options": _plain(asdict(opts)),
         }
         write_json(tmp / "summary.json", summary)
+        if log is not None:
+            log.finish({"producer": "fly perceive", "mode": "replay", "object": obj.name, "bag": str(bag),
+                        "source": summary["source"], "outcome": "none", "reason": "perception replay, no flight"})
     return PerceiveResult(out, out / "estimates.csv", out / "summary.json",
-                          out / "overlays" if opts.overlay_every > 0 else None, n, measured, rate, errors)
+                          out / "overlays" if opts.overlay_every > 0 else None,
+                          out / "flight" if opts.flight_log else None, n, measured, rate, errors)
+
+
+def _log_frame(log: FlightLogWriter, t_s: float, T_wb: SE3, rec: MeasurementRecord, e: TargetEstimate | None,
+               gt: GroundTruth | None) -> None:
+    """Odometry, measurement, estimate and truth of one frame in the flight-log topics (ROS covariances)."""
+    log.odometry(t_s, T_wb.t, T_wb.quat_wxyz(), (0.0, 0.0, 0.0))
+    if rec.T_world_object is not None:
+        T = rec.T_world_object
+        log.target_measurement(t_s, T.t, T.quat_wxyz(), ros_pose_covariance(T, rec.covariance))
+    if e is not None:
+        T = e.T_world_object
+        log.target_estimate(t_s, T.t, T.quat_wxyz(), e.v_world, e.omega_world, ros_pose_covariance(T, e.covariance))
+    if gt is not None:
+        log.target_ground_truth(t_s, gt.T_world_object.t, gt.T_world_object.quat_wxyz())
 
 
 def _errors(gt: GroundTruth, T_world_cam: SE3, rec: MeasurementRecord, e: TargetEstimate | None,

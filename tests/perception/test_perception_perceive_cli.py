@@ -8,6 +8,7 @@ import pytest
 
 from fly.perception.replay import PoseTrack, load_ground_truth
 from softdrone_core.errors import FlightInputError
+from softdrone_core.flightlog import read_flight
 from softdrone_core.transforms import SE3
 
 
@@ -34,6 +35,9 @@ def test_perceive_with_oracle_writes_estimates_overlays_and_errors(cli, synth, t
     meas = [float(r["meas_t_err_m"]) for r in errs if r["meas_t_err_m"]]
     assert np.median(meas) < 0.02
     assert summary["errors_vs_distance"] and all(b["frames"] > 0 for b in summary["errors_vs_distance"])
+    flight = read_flight(out / "flight")
+    assert len(flight.target_estimate.t_s) == 8 and len(flight.target_ground_truth.t_s) == 8
+    assert len(flight.target_measurements.t_s) == sum(bool(r["meas_x"]) for r in rows)
 
 
 def test_perceive_refuses_to_overwrite(cli, synth, tmp_path):

@@ -149,3 +149,14 @@ def test_world_pose_covariance_adds_odometry_through_the_adjoint(rng):
         To = T_co @ SE3.exp(rng.multivariate_normal(np.zeros(6), C_co))
         d.append((T.inverse() @ Tw @ T_bc @ To).log())
     assert np.allclose(np.cov(np.array(d).T), C, atol=0.1 * np.abs(C).max())
+
+
+def test_ros_covariance_is_translation_first_in_world_axes(rng):
+    from fly.perception.global_pose import ros_pose_covariance
+
+    T = SE3.from_rpy(0.3, -0.2, 1.0, [1.0, 2.0, 0.5])
+    C = np.diag([1e-4, 2e-4, 3e-4, 1e-6, 4e-6, 9e-6])
+    d = np.array([(T @ SE3.exp(x)).t - T.t for x in rng.multivariate_normal(np.zeros(6), C, 4000)])
+    ros = ros_pose_covariance(T, C)
+    assert np.allclose(np.cov(d.T), ros[:3, :3], atol=0.1 * ros[:3, :3].max())
+    assert np.trace(ros[3:, 3:]) == pytest.approx(6e-4)
