@@ -86,17 +86,6 @@ def test_report_refuses_an_existing_output_without_overwrite(campaign, report):
         run_report([campaign], report.json_path.parent)
 
 
-def test_cli_report_and_bad_input_exit_codes(cli, campaign, tmp_path):
-    code, out, _ = cli("analyze", "report", campaign / "f0", campaign / "f2", "--out", tmp_path / "rep")
-    assert code == 0 and "analysed 2 flights" in out
-    assert (tmp_path / "rep" / "report.html").is_file()
-    code, _, err = cli("analyze", "report", tmp_path / "nothing", "--out", tmp_path / "rep2")
-    assert code == 2 and "input not found" in err
-    (tmp_path / "x.dat").write_text("?")
-    code, _, err = cli("analyze", "drift", "--ref", tmp_path / "x.dat", "--est", tmp_path / "x.dat")
-    assert code == 2 and "unknown log type" in err
-
-
 def test_cli_drift_on_the_tum_sample_writes_json_and_tum(cli, tmp_path):
     tum = sample_data_dir() / "logs" / "tum"
     code, out, _ = cli("analyze", "drift", "--ref", tum / "freiburg1_xyz-groundtruth.txt",
@@ -129,7 +118,7 @@ def test_cli_pose_and_bounds(cli, campaign):
     assert code == 0 and "medkit: bounds longitudinal +5.20" in out and "worst case" in out
 
 
-def test_a_damaged_flight_is_listed_with_its_reason_and_the_report_goes_on(campaign, tmp_path):
+def test_cli_report_lists_a_damaged_flight_with_its_reason_and_goes_on(cli, campaign, tmp_path):
     import shutil
 
     from analyze.readers import LogReadError, load_log
@@ -141,8 +130,19 @@ def test_a_damaged_flight_is_listed_with_its_reason_and_the_report_goes_on(campa
     mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 3])
     with pytest.raises(LogReadError, match="cannot read the bag"):
         load_log(camp / "f2")
-    res = run_report([camp], tmp_path / "rep")
-    bad = next(f for f in res.summary["flights"] if f["path"].endswith("f2"))
+    code, out, _ = cli("analyze", "report", camp, "--out", tmp_path / "rep")
+    assert code == 0 and "analysed 2 flights" in out
+    s = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    bad = next(f for f in s["flights"] if f["path"].endswith("f2"))
     assert bad["drift"] is None and bad["notes"][0].startswith("unreadable:")
-    assert sum(r["trials"] for r in res.summary["success_table"]) == 2  # its flight.yaml still counts
-    assert "unreadable" in res.md_path.read_text()
+    assert sum(r["trials"] for r in s["success_table"]) == 2  # its flight.yaml still counts
+    assert "unreadable" in (tmp_path / "rep" / "report.md").read_text()
+    assert (tmp_path / "rep" / "report.html").is_file()
+
+
+def test_cli_bad_inputs_exit_2_with_one_line(cli, tmp_path):
+    code, _, err = cli("analyze", "report", tmp_path / "nothing", "--out", tmp_path / "rep2")
+    assert code == 2 and "input not found" in err
+    (tmp_path / "x.dat").write_text("?")
+    code, _, err = cli("analyze", "drift", "--ref", tmp_path / "x.dat", "--est", tmp_path / "x.dat")
+    assert code == 2 and "unknown log type" in err and len(err.strip().splitlines()) == 1
