@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from fly.planner import FlatState, GraspPlanRequest, TargetState, grasp_frame, plan_grasp
-from fly.sim import SimConfig, SimWorld
+from fly.sim import Quadrotor, SimConfig, SimWorld
 from softdrone_core.transforms import SE3, so3_exp
 
 
@@ -51,19 +51,31 @@ def _numpy_baseline(steps: int) -> float:
     return time.process_time() - c0
 
 
+def _body_only(steps: int) -> float:
+    """Our plain-float rigid body + mixer alone (CPU s for ``steps``)."""
+    q = Quadrotor(p_world=(0.0, 0.0, 2.0))
+    q.on_ground = False
+    c0 = time.process_time()
+    for _ in range(steps):
+        q.step(0.002, 12.75, 0.0, 0.0, 0.0)
+    return time.process_time() - c0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0)
     args = ap.parse_args()
     wall, cpu, steps = _fly(args.seconds)
     base_cpu = _numpy_baseline(steps // 4) * 4
+    body_cpu = _body_only(steps // 4) * 4
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.1f}, python {platform.python_version()}")
     print(f"SimWorld, {args.seconds:.0f} s grasp flight, physics + controller 500 Hz, setpoints 50 Hz")
     print(f"  real-time factor      : {args.seconds / wall:7.1f} x wall   {args.seconds / cpu:7.1f} x CPU")
     print(f"  per physics step      : {cpu / steps * 1e6:7.1f} us CPU (rigid body + mixer + controller + estimate)")
-    print(f"  numpy-array rigid body: {base_cpu / steps * 1e6:7.1f} us CPU per step (body only; baseline)")
-    print(f"  ratio numpy / ours    : {base_cpu / cpu:7.1f} x")
+    print(f"  our rigid body + mixer: {body_cpu / steps * 1e6:7.1f} us CPU per step")
+    print(f"  numpy-array rigid body: {base_cpu / steps * 1e6:7.1f} us CPU per step (no mixer/lag/contacts; baseline)")
+    print(f"  ratio numpy / ours (body only): {base_cpu / body_cpu:5.1f} x")
 
 
 if __name__ == "__main__":
