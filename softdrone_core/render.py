@@ -100,7 +100,11 @@ class Prop:
 
 @dataclass(frozen=True)
 class Lighting:
-    """A directional light (sun/ceiling) plus ambient; colour gain, exposure and shadows."""
+    """A directional light (sun/ceiling) plus ambient; colour gain, exposure and shadows.
+
+    ``lamp_world``: optional point light (a desk lamp, no shadows) for uneven
+    lighting; irradiance ``lamp_intensity / d^2`` (d in m) times the cosine term.
+    """
 
     direction_world: tuple[float, float, float] = (0.3, 0.2, -1.0)  # direction the light travels
     intensity: float = 0.75
@@ -110,6 +114,8 @@ class Lighting:
     specular: float = 0.15
     shadows: bool = True
     vignetting: float = 0.25  # relative brightness loss in the image corners
+    lamp_world: tuple[float, float, float] | None = None
+    lamp_intensity: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -461,6 +467,11 @@ class Renderer:
                                          np.broadcast_to(T_ow.rotate(L).astype(np.float32), ps.shape))
                 ndl[lit[sh]] = 0.0
         shade = light.ambient + light.intensity * ndl
+        if light.lamp_world is not None and light.lamp_intensity > 0:
+            to_lamp = np.asarray(light.lamp_world, np.float32)[None, :] - p_w
+            d2 = np.maximum(np.einsum("ij,ij->i", to_lamp, to_lamp), np.float32(1e-4))
+            cos = np.clip(np.einsum("ij,ij->i", normals, to_lamp) / np.sqrt(d2), 0.0, None)
+            shade = shade + np.float32(light.lamp_intensity) * cos / d2
         gain = np.asarray(light.color_gain, np.float32) * np.float32(light.exposure)
         rgb = np.empty((len(t), 3), np.float32)
         rgb[:] = np.asarray(self.scene.background_rgb, np.float32) * gain

@@ -24,12 +24,17 @@ _CLUTTER_COLORS = [
 
 
 def random_lighting(rng: np.random.Generator) -> Lighting:
-    """Lighting variation: light from above within 50 deg of vertical, warm to cool colour, exposure +-25%."""
+    """Lighting variation: light from above within 50 deg of vertical, warm to cool colour, exposure
+    -20..+15 %, and in half the cases a lamp over the table (uneven lighting)."""
     az = rng.uniform(0, 2 * np.pi)
     tilt = np.radians(rng.uniform(5, 50))
     d = (float(np.sin(tilt) * np.cos(az)), float(np.sin(tilt) * np.sin(az)), float(-np.cos(tilt)))
     warm = rng.uniform(-0.08, 0.08)
+    lamp = None
+    if rng.random() < 0.5:  # a lamp over the table: brighter on one side (uneven lighting)
+        lamp = (float(rng.uniform(-0.8, 0.8)), float(rng.uniform(-0.6, 0.6)), float(rng.uniform(1.4, 2.0)))
     return Lighting(
+        lamp_world=lamp, lamp_intensity=float(rng.uniform(0.05, 0.2)) if lamp else 0.0,
         direction_world=d, intensity=float(rng.uniform(0.5, 0.9)), ambient=float(rng.uniform(0.25, 0.45)),
         color_gain=(1.0 + warm, 1.0, 1.0 - warm), exposure=float(rng.uniform(0.8, 1.15)),
         specular=float(rng.uniform(0.05, 0.25)), shadows=True, vignetting=float(rng.uniform(0.1, 0.35)),

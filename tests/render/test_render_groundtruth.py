@@ -183,3 +183,22 @@ def test_distorted_camera_rays_project_back_onto_their_pixels():
     v, u = np.mgrid[0:90, 0:160]
     uv, _ = cam.project(d_cam.astype(float))
     assert np.abs(uv - np.stack([u.ravel(), v.ravel()], axis=1)).max() < 1e-3
+
+
+def test_lamp_lights_the_table_unevenly(small_camera):
+    from dataclasses import replace
+
+    from softdrone_core.render import LABEL_TABLE, Lighting, Table
+
+    base = Lighting(shadows=False, vignetting=0.0, specular=0.0)
+    scene = Scene(table=Table(SE3(np.eye(3), (0, 0, 0.75))), ground=True, lighting=base)
+    r = Renderer(scene)
+    T_wc = look_at([0.0, -0.9, 1.6], [0.0, 0.0, 0.75])
+    f0 = r.render(small_camera, T_wc, noise=False)
+    f1 = r.render(small_camera, T_wc, noise=False, lighting=replace(base, lamp_world=(-0.5, 0.0, 1.0), lamp_intensity=0.05))
+    gain = f1.rgb.astype(float).mean(axis=2) - f0.rgb.astype(float).mean(axis=2)
+    table = f0.labels == LABEL_TABLE
+    u = np.nonzero(table)[1]
+    left = gain[table][u < np.percentile(u, 25)].mean()
+    right = gain[table][u > np.percentile(u, 75)].mean()
+    assert left > 2 * right > 0   # the lamp hangs over the left end of the table
