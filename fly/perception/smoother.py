@@ -214,7 +214,12 @@ class TargetSmoother:
         stamps = gtsam.FixedLagSmootherKeyTimestampMap()
         stamps.insert((X1, stamp_s))
         stamps.insert((V1, stamp_s))
-        self._smoother.update(graph, values, stamps)
+        try:
+            self._smoother.update(graph, values, stamps)
+        except RuntimeError:        # gtsam: indeterminant system etc. - start over rather than fly on it
+            self._reset()
+            self._initialize(stamp_s, T_world_object, cov_d, num_inliers)
+            return SmootherStep("reset", d2)
         self._k = k
         self._t_last = stamp_s
         self._num_inliers = num_inliers
