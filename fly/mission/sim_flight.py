@@ -47,7 +47,7 @@ class SimFileConfig:
     mission: MissionConfig = field(default_factory=MissionConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     camera_rate_hz: float = 30.0  # D455 colour stream (paper: 30 fps)
-    render_size: tuple[int, int] = (640, 360)  # rendered images: the D455 stream downscaled (CPU cost)
+    render_size: tuple[int, int] = (424, 240)  # rendered images: the D455 424x240 colour mode (CPU ray casting costs ~4 us/px)
     gripper_close_latency_s: float = 0.05  # ours: servo release + finger snap
 
 
@@ -164,11 +164,14 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
         rec = MissionRecorder(log, mcfg.log_rate_hz, target_truth=gripper.object_pose)
         mission = GraspMission(vehicle, gripper, tracker, planner, obj, prior, spec.speed_m_s, mcfg, camera=camera,
                                recorder=rec, rng=r_mission, track_target=spec.target != "static")
+        t_run, c_run = time.perf_counter(), time.process_time()
         res = mission.run()
+        mission_wall_s = time.perf_counter() - t_run
+        mission_cpu_s = time.process_time() - c_run
         verdict = _verdict(res, gripper, world, vehicle)
         success, reason = verdict
         log.finish(_metadata(spec, fc, res, gripper, world, vehicle, success, reason, prior, T_world_obj,
-                             time.perf_counter() - wall0, camera))
+                             time.perf_counter() - wall0, camera, mission_wall_s, mission_cpu_s))
     return MissionOutcome(success, reason, out)
 
 
@@ -186,7 +189,8 @@ def _verdict(res: MissionResult, gripper: SimGripper, world: SimWorld, vehicle: 
 
 
 def _metadata(spec, fc, res: MissionResult, gripper: SimGripper, world: SimWorld, vehicle: SimVehicle, success: bool,
-              reason: str, prior: TargetPrior, T_world_obj: SE3, wall_s: float, camera) -> dict:
+              reason: str, prior: TargetPrior, T_world_obj: SE3, wall_s: float, camera, mission_wall_s: float,
+              mission_cpu_s: float) -> dict:
     g = gripper.result
     drone = load_drone()
     return {
@@ -212,7 +216,8 @@ def _metadata(spec, fc, res: MissionResult, gripper: SimGripper, world: SimWorld
                     "refused_setpoints": vehicle.refused_setpoints},
         "gripper": to_dict(drone.gripper),
         "camera_frames": 0 if camera is None else camera.frames,
-        "sim_time_s": res.t_end_s - res.t_start_s, "wall_time_s": wall_s,
+        "sim_time_s": res.t_end_s - res.t_start_s, "wall_time_s": wall_s, "mission_wall_s": mission_wall_s,
+        "mission_cpu_s": mission_cpu_s,
         "faults": spec.faults,
         "config": to_dict(fc),
     }
