@@ -35,6 +35,8 @@ def main() -> None:
     ap.add_argument("--flights", type=int, default=100)
     ap.add_argument("--ulogs", type=int, default=20)
     ap.add_argument("--cli", type=int, default=5, help="flights run through the evo_ape CLI (about 2 s each)")
+    ap.add_argument("--campaign", type=pathlib.Path, default=None,
+                    help="also time the report over an existing campaign folder (e.g. from `softdrone fly campaign`)")
     args = ap.parse_args()
     os.environ.setdefault("SOFTDRONE_PROGRESS", "0")
 
@@ -64,6 +66,14 @@ def main() -> None:
         res, wall, cpu = _timed(lambda: run_report([camp], tmp / "report"))
         print(f"report over {args.flights} flights: {wall:.2f} s wall, {cpu:.2f} s CPU "
               f"({1000 * wall / args.flights:.0f} ms/flight wall; target < 60 s for 100) -> {len(res.plots)} plots")
+
+        if args.campaign is not None:
+            from analyze.campaign import find_flights
+
+            n_real = len(find_flights([args.campaign]))
+            _, wall, cpu = _timed(lambda: run_report([args.campaign], tmp / "report_campaign"))
+            print(f"report over {n_real} flights of {args.campaign}: {wall:.2f} s wall, {cpu:.2f} s CPU "
+                  f"({1000 * cpu / n_real:.0f} ms CPU/flight)")
 
         ulogs = []
         for i in range(args.ulogs):

@@ -111,7 +111,9 @@ def test_cli_tracking_on_ulogs_and_a_clear_message_without_setpoints(cli, tmp_pa
     assert code == 2 and "looked for trajectory_setpoint" in err and "vehicle_local_position" in err
 
 
-def test_cli_pose_and_bounds(cli, campaign):
+def test_cli_pose_bounds_and_tracking_on_flight_folders(cli, campaign):
+    code, out, _ = cli("analyze", "tracking", campaign / "f1", campaign / "f3", "--against", "estimate")
+    assert code == 0 and "f1: position error at grasp longitudinal +2.00" in out and "mean over 2" in out
     code, out, _ = cli("analyze", "pose", campaign / "f2")
     assert code == 0 and "longitudinal +2.00" in out
     code, out, _ = cli("analyze", "bounds", "--object", "medkit", "--flight", campaign / "f3")
