@@ -2,8 +2,8 @@
 
 Run: .venv/bin/python benchmarks/bench_gripper.py [--nodes-along 100 --nodes-thick 19] [--skip-fine-opt]
 Prints, labelled with the machine:
-* Newton statics of a ~2,000-node finger mesh (from rest, warm-started, with the dx/du
-  predictor), the per-iteration cost (assembly, sparse factorisation) and a dense LAPACK
+* Newton statics of a ~2,000-node finger mesh (from rest, from the uniform-curvature
+  guess, warm-started, with the dx/du predictor), the per-iteration cost (assembly, sparse factorisation) and a dense LAPACK
   Cholesky of the same Hessian as the ratio;
 * the same linear-elastic cantilever solved by scikit-fem (assemble + sparse solve) and by our
   Newton (Neo-Hookean, small load), with the tip-deflection agreement and the time ratio;
@@ -24,7 +24,7 @@ import scipy.linalg as sla
 
 from fly.gripper.config import load_gripper_config
 from fly.gripper.fem import SoftBody
-from fly.gripper.finger import build_finger
+from fly.gripper.finger import build_finger, initial_guess
 from fly.gripper.material import NeoHookean
 from fly.gripper.mesh import rectangle_mesh
 from fly.gripper.optimize import GripperProblem, optimize_gripper
@@ -78,6 +78,9 @@ def main() -> None:
         print(f"  u = {u * 1e3:2.0f} mm, Newton from rest: {w * 1e3:7.1f} ms wall, {c * 1e3:7.1f} ms CPU, "
               f"{sol.iterations:2d} iterations, |g| {sol.grad_norms[-1]:.1e} N, max regularisation "
               f"{sol.max_regularisation:.2g}")
+        w, c, sol = _timed(lambda: solve_statics(body, u, initial_guess(fine, body, u), gtol_n=gtol))
+        print(f"  u = {u * 1e3:2.0f} mm, from the uniform-curvature guess (incl. its search): {w * 1e3:7.1f} ms wall, "
+              f"{c * 1e3:7.1f} ms CPU, {sol.iterations:2d} iterations")
     near = solve_statics(body, u - 0.002, gtol_n=gtol)
     lu = equilibrium_factor(body, near)
     pred = near.x + sensitivity(body, near, lu) * 0.002

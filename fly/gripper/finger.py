@@ -66,6 +66,55 @@ def build_finger(cfg: GripperConfig) -> SoftBody:
     return body
 
 
+def bent_shape(cfg: GripperConfig, mesh: TriMesh, curvature_1_m: float) -> np.ndarray:
+    """The finger bent to a uniform centre-line curvature (1/m), sections kept plane and rigid
+    (inextensible beam kinematics); full coordinates (2N,). Curvature 1/R is the molded shape,
+    0 is straight, negative curls outwards."""
+    f = cfg.finger
+    phi = np.linspace(0.0, math.radians(f.arc_angle_deg), mesh.n_along + 1)
+    s = f.arc_radius_m * phi                                     # arc length of each row
+    rho = f.thickness_m * (np.arange(mesh.n_thick + 1) / mesh.n_thick - 0.5)   # offset, + outwards
+    S, Rho = np.meshgrid(s, rho, indexing="ij")
+    k = curvature_1_m
+    ks = k * S
+    # centre line c(s) = ((cos ks - 1)/k, -sin(ks)/k), outward normal n(s) = (cos ks, -sin ks)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cx = np.where(abs(k) > 1e-12, (np.cos(ks) - 1.0) / k, -0.5 * k * S ** 2)
+        cy = np.where(abs(k) > 1e-12, -np.sin(ks) / k, -S)
+    return np.stack([cx + Rho * np.cos(ks), cy - Rho * np.sin(ks)], axis=-1).ravel()
+
+
+def initial_guess(cfg: GripperConfig, body: SoftBody, u_m: float, n_eval: int = 40) -> np.ndarray:
+    """A start for Newton at contraction ``u_m``: the uniform-curvature shape of least energy,
+    by golden-section search over the curvature between the molded one and the one whose
+    tendon fibre alone would absorb ``u_m`` (a one-parameter reduced model of the finger)."""
+    f = cfg.finger
+    k0 = 1.0 / f.arc_radius_m
+    s_tot = f.arc_radius_m * math.radians(f.arc_angle_deg)
+    rho_v = f.thickness_m / 2 - cfg.tendon.inset_m
+    if u_m <= 0 or rho_v <= 0:
+        return body.rest
+    lo, hi = k0 - u_m / (s_tot * rho_v), k0
+
+    def energy(k: float) -> float:
+        return body.energy(bent_shape(cfg, body.mesh, k), u_m)
+
+    g = (math.sqrt(5) - 1) / 2
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = energy(c), energy(d)
+    for _ in range(n_eval):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = energy(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = energy(d)
+    return bent_shape(cfg, body.mesh, 0.5 * (a + b))
+
+
 def pair_sign(pair: PairConfig) -> float:
     return 1.0 if pair.base_x_m > 0 else -1.0
 

@@ -19,7 +19,7 @@ import scipy.optimize as so
 
 from .config import CameraPlane, GripperConfig, PairConfig, check_winch
 from .fem import SoftBody
-from .finger import body_grad_to_finger, build_finger, tip_point, tip_weights, to_body
+from .finger import body_grad_to_finger, build_finger, initial_guess, tip_point, tip_weights, to_body
 from .objectives import fov_term, grasp_area, signed_inside_m
 from .statics import StaticsError, StaticSolution, adjoint_gradient, equilibrium_factor, sensitivity, solve_statics
 
@@ -62,6 +62,8 @@ class StateResult:
 class GripperProblem:
     """The four-finger gripper of one config: nested statics, objectives and their gradients."""
 
+    GUESS_BEYOND_M = 0.005    # farther than this from any solved contraction, also try the curvature guess
+
     def __init__(self, cfg: GripperConfig) -> None:
         self.cfg = cfg
         self.body: SoftBody = build_finger(cfg)
@@ -76,20 +78,23 @@ class GripperProblem:
 
     def solve(self, u_m: float) -> StaticSolution:
         """Equilibrium at contraction ``u_m``, warm-started from the nearest solved contraction
-        (moved along its tangent dx/du when known: a first-order predictor)."""
+        (moved along its tangent dx/du when known: a first-order predictor), else from the
+        uniform-curvature shape of least energy."""
         for sol in self._cache:
             if sol.u_m == u_m:
                 return sol
         s = self.cfg.solver
-        x0 = None
-        if self._cache:
-            near = min(self._cache, key=lambda c: abs(c.u_m - u_m))
-            x0 = near.x
+        starts = []
+        near = min(self._cache, key=lambda c: abs(c.u_m - u_m)) if self._cache else None
+        if near is not None:
+            starts.append(near.x)
             tangent = self._tangent.get(near.u_m)
             if tangent is not None:
-                pred = near.x + tangent * (u_m - near.u_m)
-                if np.isfinite(self.body.energy(pred, u_m)):
-                    x0 = pred
+                starts.append(near.x + tangent * (u_m - near.u_m))
+        if u_m > 0 and (near is None or abs(near.u_m - u_m) > self.GUESS_BEYOND_M):
+            starts.append(initial_guess(self.cfg, self.body, u_m))
+        # the start of least energy (inverted predictions have E = inf)
+        x0 = min(starts, key=lambda x: self.body.energy(x, u_m)) if starts else None
         try:
             sol = solve_statics(self.body, u_m, x0, s.gtol_n, s.max_newton_iter)
         except StaticsError:

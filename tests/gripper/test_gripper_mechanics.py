@@ -131,3 +131,18 @@ def test_newton_that_runs_out_of_iterations_says_so(coarse_cfg):
         solve_statics(body, 0.05, max_iter=2)
     sol = solve_statics(body, 0.05, max_iter=2, raise_on_fail=False)
     assert not sol.converged and len(sol.grad_norms) == 3
+
+
+def test_uniform_curvature_guess_is_the_molded_shape_at_rest_and_leads_to_the_same_equilibrium(coarse_cfg):
+    from fly.gripper.finger import bent_shape, initial_guess
+
+    body = build_finger(coarse_cfg)
+    assert np.allclose(bent_shape(coarse_cfg, body.mesh, 1.0 / coarse_cfg.finger.arc_radius_m), body.rest, atol=1e-15)
+    straight = bent_shape(coarse_cfg, body.mesh, 0.0).reshape(-1, 2)
+    assert np.allclose(straight[body.mesh.tip_nodes, 1].mean(),
+                       -coarse_cfg.finger.arc_radius_m * np.radians(coarse_cfg.finger.arc_angle_deg))
+    u = 0.05
+    from_rest = solve_statics(body, u)
+    guessed = solve_statics(body, u, initial_guess(coarse_cfg, body, u))
+    assert guessed.iterations < from_rest.iterations
+    assert np.abs(guessed.x - from_rest.x).max() < 1e-9
