@@ -137,7 +137,8 @@ def main() -> None:
     prob._cache.clear()
     prob.evaluate("observation", theta)
     wfd, cfd, g_fd = _timed(fd, 1)
-    print(f"  adjoint (value + gradient): {ca * 1e3:.1f} ms CPU; central differences: {cfd * 1e3:.1f} ms CPU; "
+    print(f"  adjoint at the solved state (objective + 2 factorisations): {ca * 1e3:.1f} ms CPU; central differences "
+          f"(4 warm-started nested solves): {cfd * 1e3:.1f} ms CPU; "
           f"ratio {cfd / ca:.1f}x; rel. difference {np.linalg.norm(ev.dJ_dtheta - g_fd) / np.linalg.norm(g_fd):.1e}")
 
     print("\n[optimisation] closed + observation + pre-grasp")
