@@ -46,6 +46,8 @@ def drift(
         outs["json"] = run.json_path
     if outs:
         print_outputs("wrote", outs)
+    if run.exported:
+        console.print(f"  same numbers: evo_ape tum {run.exported[0]} {run.exported[1]} -a --t_max_diff {r.max_diff_s:g}")
 
 
 def tracking(
