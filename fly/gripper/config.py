@@ -157,7 +157,10 @@ def validate_gripper_config(cfg: GripperConfig, source: str = "<gripper config>"
     fr = t.via_arc_fractions
     if len(fr) < 2 or any(b <= a for a, b in zip(fr, fr[1:])):
         raise bad("tendon.via_arc_fractions", f"needs >= 2 strictly increasing fractions, got {list(fr)}")
-    if fr[0] < 0 or fr[-1] > 1:
+    if fr[0] != 0:
+        raise bad("tendon.via_arc_fractions", f"the first via point is the winch exit at the clamped base: "
+                  f"must be 0, got {fr[0]}")
+    if fr[-1] > 1:
         raise bad("tendon.via_arc_fractions", f"fractions must lie in [0, 1] (the tendon would leave the mesh), got {list(fr)}")
     if not 0 <= t.inset_m <= f.thickness_m:
         raise bad("tendon.inset_m", f"{t.inset_m} m puts the via points outside the finger mesh "

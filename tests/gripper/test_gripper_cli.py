@@ -49,6 +49,7 @@ def test_states_beyond_the_winch_limits_are_refused(cli, tmp_path, coarse_config
     (lambda d: d["finger"].__setitem__("thickness_m", 0.0), "finger.thickness_m"),
     (lambda d: d["tendon"].__setitem__("inset_m", 0.05), "tendon.inset_m"),
     (lambda d: d["tendon"].__setitem__("via_arc_fractions", [0.0, 0.5, 1.2]), "tendon.via_arc_fractions"),
+    (lambda d: d["tendon"].__setitem__("via_arc_fractions", [0.1, 0.5, 1.0]), "tendon.via_arc_fractions"),
     (lambda d: d["winch"].__setitem__("max_rad", -1.0), "winch"),
     (lambda d: d["material"].__setitem__("poisson_ratio", 0.5), "material.poisson_ratio"),
     (lambda d: d["finger"].pop("arc_radius_m"), "finger.arc_radius_m"),
