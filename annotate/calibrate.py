@@ -21,7 +21,7 @@ from softdrone_core.io import check_output, write_yaml
 from softdrone_core.progress import track
 
 from .board import Board, find_corners
-from .parallel import batched, ordered_map
+from .parallel import batched, ordered_map, worker_pool
 
 MIN_VIEWS = 4
 
@@ -42,9 +42,11 @@ class Calibration:
 def _corners_batch(args: tuple[Board, list[br.RawImage]]) -> list[tuple[int, np.ndarray | None, tuple[int, int]]]:
     board, raws = args
     out = []
+    hint = None
     for r in raws:
         img = r.decode()
-        c, _ = find_corners(img, board)
+        c, _ = find_corners(img, board, hint_px=hint)   # near the previous frame's corners first
+        hint = c
         out.append((r.index, c, (img.shape[1], img.shape[0])))
     return out
 
@@ -82,16 +84,17 @@ def calibrate_bag(bag: str | pathlib.Path, board: Board, color_topic: str | None
 
     p = pathlib.Path(bag)
     color, _, _ = resolve_topics(p, AnnotateSettings(color_topic=color_topic), need_depth=False)
-    raws = (r for r in track(br.iter_raw_images(p, color), "board corners") if r.index % max(1, stride) == 0)
     found, size, n = [], None, 0
-    for res in ordered_map(_corners_batch, ((board, b) for b in batched(raws, 4)), jobs):
-        for idx, c, sz in res:
-            n += 1
-            size = size or sz
-            if sz != size:
-                raise AnnotateInputError(f"{p}: colour images change size ({size[0]}x{size[1]} then {sz[0]}x{sz[1]})")
-            if c is not None:
-                found.append((idx, c))
+    with worker_pool(jobs) as pool:
+        raws = (r for r in track(br.iter_raw_images(p, color), "board corners") if r.index % max(1, stride) == 0)
+        results = [x for res in ordered_map(_corners_batch, ((board, b) for b in batched(raws, 4)), pool, jobs) for x in res]
+    for idx, c, sz in results:
+        n += 1
+        size = size or sz
+        if sz != size:
+            raise AnnotateInputError(f"{p}: colour images change size ({size[0]}x{size[1]} then {sz[0]}x{sz[1]})")
+        if c is not None:
+            found.append((idx, c))
     if len(found) < MIN_VIEWS:
         raise AnnotateInputError(
             f"{p}: the board ({board.label()}) was found in {len(found)} of {n} frames; calibration needs at least "

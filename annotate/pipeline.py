@@ -42,7 +42,7 @@ from .export import assign_splits, contact_sheet, write_coco
 from .frames import DetectBatch, DetectItem, ExportBatch, ExportContext, ExportItem, ExportStats, FrameInfo, detect_batch, export_batch
 from .keypoints3d import DEPTH_WINDOW_PX, OUTLIER_PX, Click, keypoints_array, refine_keypoints
 from .labels import Labels, LabelledFrame, load_labels
-from .parallel import batched, ordered_map
+from .parallel import batched, ordered_map, worker_pool
 from .visibility import VisibilitySettings
 
 SUMMARY_SCHEMA = "softdrone.annotate_summary/1"
@@ -192,7 +192,7 @@ def _frame_name(f: LabelledFrame) -> str:
 # ---------------------------------------------------------------------------
 # pass 1: board pose per frame
 # ---------------------------------------------------------------------------
-def _detect_bag(bag: _Bag, board: Board, settings: AnnotateSettings, jobs: int) -> None:
+def _detect_bag(bag: _Bag, board: Board, settings: AnnotateSettings, pool, jobs: int) -> None:
     idx = _LabelIndex(bag.labels, settings.label_stamp_tolerance_ns)
 
     def items():
@@ -210,7 +210,7 @@ def _detect_bag(bag: _Bag, board: Board, settings: AnnotateSettings, jobs: int) 
     batches = (DetectBatch(board, bag.camera, settings.max_rms_px, settings.depth_window_px, b)
                for b in batched(items(), settings.batch_size))
     t_wall = time.perf_counter()
-    for infos, t in ordered_map(detect_batch, batches, jobs):
+    for infos, t in ordered_map(detect_batch, batches, pool, jobs):
         bag.frames.extend(infos)
         for k, v in t.items():
             bag.timings[k] = bag.timings.get(k, 0.0) + v
@@ -283,11 +283,17 @@ def run_annotate(
         cam, cam_src = _camera_for(path, info, cam_override)
         runs.append(_Bag(path, color, depth, cam, cam_src, lab))
 
+    with worker_pool(jobs) as pool:
+        return _run(runs, obj, b, s, out, crop, resize, align_cad, pool, jobs, overwrite, t_start)
+
+
+def _run(runs: list[_Bag], obj: ObjectModel, b: Board, s: AnnotateSettings, out: pathlib.Path, crop, resize,
+         align_cad: bool, pool, jobs: int, overwrite: bool, t_start: float) -> AnnotateResult:
     # ---- pass 1 + keypoints per bag ---------------------------------------
     per_bag: list[dict] = []
     contexts = []
     for run in runs:
-        _detect_bag(run, b, s, jobs)
+        _detect_bag(run, b, s, pool, jobs)
         posed = {f.index: f for f in run.frames if f.T_cam_board is not None}
         if not posed:
             raise AnnotateInputError(
@@ -309,7 +315,7 @@ def run_annotate(
     with atomic_output_dir(out, overwrite) as tmp:
         for split in ("train", "val"):
             (tmp / "images" / split).mkdir(parents=True)
-            if s.write_depth:
+            if s.write_depth and any(r.depth_topic for r in runs):
                 (tmp / "depth" / split).mkdir(parents=True)
         for run, (posed, p_export, fit), info in zip(runs, contexts, per_bag):
             pm = _pixel_map(run.camera, crop, resize)
@@ -333,7 +339,8 @@ def run_annotate(
 
             st = ExportStats()
             t_wall = time.perf_counter()
-            for res, bst in ordered_map(export_batch, (ExportBatch(ctx, bt) for bt in batched(items(), s.batch_size)), jobs):
+            batches = (ExportBatch(ctx, bt) for bt in batched(items(), s.batch_size))
+            for res, bst in ordered_map(export_batch, batches, pool, jobs):
                 st.merge(bst)
                 for image, ann in res:
                     split = image["file_name"].split("/")[1]
@@ -449,9 +456,7 @@ def _summary(runs, per_bag, st: ExportStats, images, obj, b: Board, s: AnnotateS
         "exported": {**n_exp, "total": sum(n_exp.values())},
         "skipped_no_visible_keypoints": st.skipped_no_keypoints,
         "board_reprojection_px": _stats([f.rms_px for r in runs for f in r.frames if f.T_cam_board is not None]),
-        "keypoint_reprojection_rms_px": {n: (None if k.rms_px is None else round(k.rms_px, 4))
-                                         for x in per_bag for n, k in x["refined"].items()} if len(runs) == 1 else
-                                        {x["bag"]: {n: k["rms_px"] for n, k in x["keypoints"].items()} for x in bags},
+        "keypoint_reprojection_rms_px": {x["bag"]: {n: k["rms_px"] for n, k in x["keypoints"].items()} for x in bags},
         "flagged_clicks": flagged,
         "visibility": {"0": st.visibility[0], "1": st.visibility[1], "2": st.visibility[2]},
         "visibility_mode": mode,

@@ -158,7 +158,7 @@ def sweep_poses(board: Board, n: int, yaw0: float = -40.0, yaw1: float = 60.0, d
 def write_scene_bag(path, obj, n: int = 12, fmt: str = "ros1", occluder: Box | None = None, encoding: str = "rgb8",
                     no_board_frames: tuple[int, ...] = (), camera: PinholeCamera = TEST_CAMERA,
                     board: Board = Board(8, 13, 0.04), with_depth: bool = True, with_info: bool = True,
-                    poses: list[SE3] | None = None, depth_offset_ns: int = 2_000_000) -> SceneBag:
+                    poses: list[SE3] | None = None, depth_offset_ns: int = 2_000_000, ss: int = 1) -> SceneBag:
     """Render ``n`` frames of the board + medkit box and write them into a bag with ground truth."""
     import annotate_bagutil as bagutil
     from softdrone_core import bag_read as br
@@ -174,7 +174,7 @@ def write_scene_bag(path, obj, n: int = 12, fmt: str = "ros1", occluder: Box | N
             rgb, dep = np.full((camera.height, camera.width, 3), 90, np.uint8), np.full((camera.height, camera.width), 2.0, np.float32)
             Ts.append(None)
         else:
-            rgb, dep = render(camera, board, T, medkit_box(), occluder)
+            rgb, dep = render(camera, board, T, medkit_box(), occluder, ss=ss)
             Ts.append(T)
         p_cam = T @ kps
         uv, _ = camera.project(p_cam)

@@ -66,7 +66,7 @@ def test_summary_counts_frames_rejections_and_visibility(dataset):
     assert s["labelled_frames"] == 3 and s["exported"]["total"] == 11
     assert s["visibility_mode"] == "depth" and s["visibility"]["1"] > 0 and s["visibility"]["2"] > 0
     assert s["board_reprojection_px"]["max"] <= 0.75
-    assert set(s["keypoint_reprojection_rms_px"]) == set(OBJ.keypoint_names)
+    assert set(s["keypoint_reprojection_rms_px"]["run1.bag"]) == set(OBJ.keypoint_names)
     assert s["split"]["mode"] == "by_time" and s["exported"]["val"] >= 1
     assert {"decode", "detect", "pnp", "project", "write"} <= set(s["timings_s"])
     assert (dataset.dataset / "contact_sheet.png").stat().st_size > 1000

@@ -73,10 +73,21 @@ def test_label_naming_unknown_keypoint_or_missing_frame_is_named(cli, small, tmp
 
 
 def test_no_board_in_any_frame_is_a_clear_error(cli, small, tmp_path):
-    scene, lp = small
-    code, _, err = cli("annotate", "run", scene.path, "--object", "medkit", "--labels", lp, "--out", tmp_path / "o",
+    scene, _ = small
+    ts = bagutil.store("ros1")
+    msgs = []
+    for i in range(3):   # the camera looks at a wall
+        t = T0_NS + i * 33_333_333
+        wall = np.full((scene.camera.height, scene.camera.width, 3), 100 + 20 * i, np.uint8)
+        msgs += [(COLOR, br.IMAGE, t, bagutil.image_msg(ts, t, wall, "rgb8", True)),
+                 (INFO, br.CAMERA_INFO, t, bagutil.camera_info_msg(ts, t, scene.camera, True))]
+    bag = bagutil.write_bag(tmp_path / "wall.bag", msgs)
+    lp = tmp_path / "l.json"
+    lp.write_text(json.dumps({"schema": "softdrone.labels/1", "object": "medkit", "bag": "wall.bag",
+                              "frames": [{"frame": 0, "keypoints": {"cross_center": [10, 10]}}]}))
+    code, _, err = cli("annotate", "run", bag, "--object", "medkit", "--labels", lp, "--out", tmp_path / "o",
                        "--board", "7x5")
-    assert code == 2 and "no checkerboard (7x5 inner corners" in err and "--board" in err
+    assert code == 2 and "no checkerboard (7x5 inner corners" in err and "any of 3 frames" in err and "--board" in err
 
 
 def test_unsupported_encoding_and_corrupt_bag_are_named(cli, small, tmp_path):
@@ -158,7 +169,7 @@ def test_calibrate_recovers_intrinsics_and_distortion(cli, tmp_path):
     for i, (d, yaw, tilt, roll) in enumerate(views):
         off = ((i % 3) - 1) * 0.08, ((i % 2) - 0.5) * 0.1
         T = look_at_board(board, d, yaw, tilt, roll, target_xy_m=(0.14 + off[0], 0.24 + off[1]))
-        rgb, _ = render(truth, board, T)
+        rgb, _ = render(truth, board, T, ss=1)
         t = T0_NS + i * 100_000_000
         msgs.append((COLOR, br.IMAGE, t, bagutil.image_msg(ts, t, rgb, "rgb8", True)))
     bag = bagutil.write_bag(tmp_path / "calib.bag", msgs)
