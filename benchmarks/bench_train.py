@@ -141,7 +141,7 @@ def bench_training(steps: int, device: str) -> None:
         print(f"  {name:24s} batch {bs:3d}: {bs / t:7.2f} images/s ({1e3 * t:7.0f} ms/step)")
 
 
-def bench_learning(frames: int, minutes: float, workdir: pathlib.Path) -> None:
+def bench_learning(frames: int, minutes: float, workdir: pathlib.Path, render_size: tuple[int, int]) -> None:
     from train.api import run_eval, run_fit
 
     print(f"\n[3] learning: med-kit, {frames} frames (every 5th in val), {minutes:g} min CPU at 456x128 / 64 ch")
@@ -151,7 +151,8 @@ def bench_learning(frames: int, minutes: float, workdir: pathlib.Path) -> None:
         try:
             from annotate.synth import run_synth
 
-            run_synth(workdir / "medkit_bag", "medkit", frames=frames, coco_dir=ds, seed=0, val_every=5, overwrite=True)
+            run_synth(workdir / "medkit_bag", "medkit", frames=frames, coco_dir=ds, seed=0, val_every=5, overwrite=True,
+                      size=render_size)
             what = "annotate.synth renderer"
         except ImportError:
             from softdrone_core.objects import load_object
@@ -185,6 +186,7 @@ def main() -> None:
     ap.add_argument("--learn", action="store_true", help="also run the (long) acceptance training")
     ap.add_argument("--frames", type=int, default=500)
     ap.add_argument("--minutes", type=float, default=20.0)
+    ap.add_argument("--render-size", default="640x360", help="rendered frame WxH (bottom half -> 456x128 network input)")
     ap.add_argument("--workdir", type=pathlib.Path, default=None)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -195,7 +197,7 @@ def main() -> None:
         bench_training(max(args.train_steps, 10), "cuda")
     if args.learn:
         wd = args.workdir or pathlib.Path(tempfile.mkdtemp(prefix="bench_train_"))
-        bench_learning(args.frames, args.minutes, wd)
+        bench_learning(args.frames, args.minutes, wd, tuple(int(v) for v in args.render_size.split("x")))
 
 
 if __name__ == "__main__":

@@ -68,6 +68,9 @@ def run_fit(dataset_dir: str | pathlib.Path, out: str | pathlib.Path, config: Tr
             cfg = dataclasses.replace(cfg, epochs=epochs)
         if workers is not None:
             cfg = dataclasses.replace(cfg, workers=workers)
+        if int(ckpt["epoch"]) >= cfg.epochs:
+            raise TrainInputError(f"--resume: {out} already completed {ckpt['epoch']} of {cfg.epochs} epochs "
+                                  f"(pass --epochs N with N > {ckpt['epoch']} to train on)")
     elif config is not None:
         cfg = config
     else:

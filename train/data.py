@@ -256,7 +256,12 @@ class KeypointDataset:
             img = photometric(rng, self.augment, img)
         return img, uv, mask
 
-    def __getitem__(self, i: int):
+    def __getitem__(self, index: int):
+        """``index`` >= len encodes ``epoch * len + i`` (see :class:`EpochSampler`): persistent workers
+        then draw each epoch's augmentation without being told the epoch."""
+        epoch, i = divmod(int(index), len(self))
+        if epoch:
+            self.epoch = epoch
         img, uv, mask = self.sample(i)
         uv_map = to_map_coords(uv, self.stride).reshape(-1, len(self.split.keypoint_names), 2)
         cmap = generate_cmap(uv_map, self.map_hw, self.sigma)
@@ -267,6 +272,23 @@ class KeypointDataset:
         mask_map = cv2.resize(full, (mw, mh), interpolation=cv2.INTER_AREA)
         mask_map = (mask_map > 0.5).astype(np.float32)[None]
         return normalize_image(img, self.mean, self.std), cmap, paf, mask_map, i
+
+
+class EpochSampler:
+    """Wraps a sampler with ``set_epoch`` (e.g. ``DistributedSampler``): yields ``epoch * n + i``."""
+
+    def __init__(self, sampler, n: int):
+        self.sampler, self.n, self.epoch = sampler, int(n), 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+        self.sampler.set_epoch(epoch)
+
+    def __iter__(self):
+        return (self.epoch * self.n + int(i) for i in self.sampler)
+
+    def __len__(self) -> int:
+        return len(self.sampler)
 
 
 def dataset_statistics(ds: KeypointDataset, max_images: int = 200) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -39,7 +39,7 @@ from softdrone_core.progress import ProgressBar
 
 from .checkpoint import BEST, CHECKPOINT_DIR, LAST, load_checkpoint, load_weights, save_checkpoint
 from .config import TrainConfig
-from .data import KeypointDataset, KeypointSplit, dataset_statistics, load_dataset
+from .data import EpochSampler, KeypointDataset, KeypointSplit, dataset_statistics, load_dataset
 from .model import STRIDE, build_model, load_pretrained
 from .targets import masked_mse
 
@@ -202,9 +202,11 @@ def make_datasets(train: KeypointSplit, val: KeypointSplit, cfg: TrainConfig,
 def _loader(ds: KeypointDataset, cfg: TrainConfig, d: _Dist, shuffle: bool, device: torch.device):
     from torch.utils.data import DataLoader, DistributedSampler
 
-    sampler = DistributedSampler(ds, num_replicas=d.world, rank=d.rank, shuffle=shuffle, seed=cfg.seed, drop_last=False)
+    sampler = EpochSampler(DistributedSampler(ds, num_replicas=d.world, rank=d.rank, shuffle=shuffle, seed=cfg.seed,
+                                              drop_last=False), len(ds))
+    # persistent workers keep their image cache between epochs; the epoch travels in the index
     return DataLoader(ds, batch_size=cfg.batch_size, sampler=sampler, num_workers=cfg.workers,
-                      pin_memory=device.type == "cuda", persistent_workers=False, drop_last=False), sampler
+                      pin_memory=device.type == "cuda", persistent_workers=cfg.workers > 0, drop_last=False), sampler
 
 
 def _loss(model: nn.Module, batch, device: torch.device, amp: bool, channels_last: bool):
@@ -340,7 +342,6 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
     for epoch in range(start_epoch + 1, cfg.epochs + 1):
         t0 = time.monotonic()
         train_sampler.set_epoch(epoch)
-        train_ds.set_epoch(epoch)
         net.train()
         loss_sum, seen = 0.0, 0
         with ProgressBar(f"epoch {epoch}/{cfg.epochs}", total=len(train_loader)) if (progress and d.main) else _NoBar() as bar:
@@ -391,8 +392,6 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
     if d.main:
         _write_metrics(metrics_csv, rows)
         loss_png = plot_losses(rows, out / "loss.png")
-    if not (out / CHECKPOINT_DIR / LAST).is_file() and d.main:
-        raise TrainInputError(f"nothing to train: epochs={cfg.epochs} already completed in {out}")
     return FitResult(
         run_dir=out, best_checkpoint=out / CHECKPOINT_DIR / BEST, last_checkpoint=out / CHECKPOINT_DIR / LAST,
         metrics_csv=metrics_csv, loss_png=loss_png, config_yaml=config_yaml, epochs_completed=epoch,

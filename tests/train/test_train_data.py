@@ -144,3 +144,22 @@ def test_single_coco_file_holds_out_validation_images(blob_dataset):
     train, val = load_dataset(blob_dataset / "train.json")
     assert len(train.images) == 7 and len(val.images) == 1
     assert val.images[0].image_id not in {r.image_id for r in train.images}
+
+
+def test_epoch_travels_in_the_index_for_persistent_workers(blob_dataset):
+    from torch.utils.data import DistributedSampler
+
+    from train.data import EpochSampler
+
+    train, _ = load_dataset(blob_dataset)
+    ds = _dataset(train, AugmentConfig())
+    sampler = EpochSampler(DistributedSampler(ds, num_replicas=1, rank=0, shuffle=False), len(ds))
+    sampler.set_epoch(3)
+    idx = list(sampler)
+    assert idx == [3 * len(ds) + i for i in range(len(ds))]
+    x_enc, *_, i = ds[idx[2]]
+    ref = _dataset(train, AugmentConfig())
+    ref.set_epoch(3)
+    assert i == 2 and np.array_equal(x_enc, ref[2][0])
+    ref.set_epoch(4)
+    assert not np.array_equal(x_enc, ref[2][0])

@@ -37,6 +37,8 @@ def test_resume_continues_after_the_last_epoch(blob_dataset, tmp_path, tiny):
     last = load_checkpoint(run, "last")[0]
     assert last["epoch"] == 2 and last["config"]["model"]["upsample_channels"] == 8
     assert not torch.equal(first["model"]["1.cmap_conv.weight"], last["model"]["1.cmap_conv.weight"])
+    with pytest.raises(TrainInputError, match="already completed 2 of 2 epochs"):
+        run_fit(blob_dataset, run, resume=True, progress=False)
 
 
 def test_seeded_runs_repeat(blob_dataset, tmp_path, tiny):
