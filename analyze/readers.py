@@ -8,7 +8,8 @@ Supported inputs (chosen by what the path is, never by guessing contents):
   (``position[0..2], velocity[0..2]``) field layouts; NED/FRD converted to ENU/FLU here;
 * a ROS 1 ``*.bag`` or a ROS 2 bag folder (``metadata.yaml``; MCAP or sqlite3) with
   ``geometry_msgs/PoseStamped``, ``PoseWithCovarianceStamped``, ``TransformStamped``
-  or ``nav_msgs/Odometry`` topics (rosbags);
+  or ``nav_msgs/Odometry`` topics, and setpoints as any of these or ``mavros_msgs/PositionTarget``
+  (rosbags);
 * a TUM trajectory file (``*.txt``, ``*.tum``: ``t x y z qx qy qz qw``; evo's reader), or a
   EuRoC ground-truth ``*.csv`` (evo's reader).
 
@@ -306,13 +307,18 @@ def read_ulog(path: pathlib.Path) -> LogData:
 # ---------------------------------------------------------------------------
 # ROS 1 / ROS 2 bags
 # ---------------------------------------------------------------------------
+MAVROS_TARGET = "mavros_msgs/msg/PositionTarget"  # mavros setpoint_raw (ENU, world velocities, yaw)
 POSE_TYPES = ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped",
-              "geometry_msgs/msg/TransformStamped", "nav_msgs/msg/Odometry")
+              "geometry_msgs/msg/TransformStamped", "nav_msgs/msg/Odometry", MAVROS_TARGET)
 _GT_WORDS = ("mocap", "vicon", "ground_truth", "groundtruth", "vrpn", "optitrack", "qualisys")
 _EST_WORDS = ("odom", "vio", "vins", "t265", "estimate", "slam")
 
 
 def _pose_of(msg: Any, msgtype: str) -> tuple[list[float], list[float], list[float] | None]:
+    if msgtype == MAVROS_TARGET:  # bags recorded with mavros carry their message definitions (ROS 1)
+        yaw = float(msg.yaw)
+        return [msg.position.x, msg.position.y, msg.position.z], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)], \
+            [msg.velocity.x, msg.velocity.y, msg.velocity.z]
     if msgtype.endswith("TransformStamped"):
         tr = msg.transform
         return [tr.translation.x, tr.translation.y, tr.translation.z], \

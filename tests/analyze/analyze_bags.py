@@ -49,3 +49,39 @@ def write_pose_bag(path: pathlib.Path, topics: dict[str, tuple[str, np.ndarray, 
                 data = ts.serialize_ros1(msg, msgtype) if ros1 else ts.serialize_cdr(msg, msgtype)
                 writer.write(conn, int(round(t * 1e9)), data)
     return path
+
+
+MAVROS_POSITION_TARGET = """std_msgs/Header header
+uint8 coordinate_frame
+uint16 type_mask
+geometry_msgs/Point position
+geometry_msgs/Vector3 velocity
+geometry_msgs/Vector3 acceleration_or_force
+float32 yaw
+float32 yaw_rate
+"""
+
+
+def write_mavros_setpoint_bag(path: pathlib.Path, t_s: np.ndarray, p: np.ndarray, v: np.ndarray, yaw: np.ndarray,
+                              topic: str = "/mavros/setpoint_raw/local") -> pathlib.Path:
+    """A ROS 1 bag with mavros_msgs/PositionTarget setpoints (definition embedded, as mavros bags have)."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    name = "mavros_msgs/msg/PositionTarget"
+    ts.register(get_types_from_msg(MAVROS_POSITION_TARGET, name))
+    T = ts.types
+    with Writer(path) as w:
+        conn = w.add_connection(topic, name, typestore=ts)
+        for t, pi, vi, yi in zip(t_s, p, v, yaw):
+            ns = int(round(t * 1e9))
+            h = T["std_msgs/msg/Header"](seq=0, stamp=T["builtin_interfaces/msg/Time"](
+                sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id="map")
+            vec = T["geometry_msgs/msg/Vector3"]
+            msg = T[name](header=h, coordinate_frame=1, type_mask=0,
+                          position=T["geometry_msgs/msg/Point"](x=pi[0], y=pi[1], z=pi[2]),
+                          velocity=vec(x=vi[0], y=vi[1], z=vi[2]), acceleration_or_force=vec(x=0.0, y=0.0, z=0.0),
+                          yaw=float(yi), yaw_rate=0.0)
+            w.write(conn, ns, ts.serialize_ros1(msg, name))
+    return path

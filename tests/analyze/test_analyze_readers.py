@@ -8,7 +8,7 @@ from analyze.readers import LogReadError, load_log, quat_ned_frd_to_enu_flu, spl
 from softdrone_core import frames
 from softdrone_core.paths import sample_data_dir
 
-from analyze_bags import write_pose_bag
+from analyze_bags import write_mavros_setpoint_bag, write_pose_bag
 from analyze_synth import write_flight
 from ulog_writer import synthetic_px4_flight
 
@@ -132,3 +132,15 @@ def test_drift_between_two_topics_of_one_bag_by_name(cli, tmp_path):
     code, out, _ = cli("analyze", "drift", "--ref", f"{tmp_path / 'b.bag'}#/mocap/pose",
                        "--est", f"{tmp_path / 'b.bag'}#/vio/odom", "--window", "all")
     assert code == 0 and "rmse 0.000000" in out  # a pure frame rotation: aligned away exactly
+
+
+def test_mavros_position_targets_are_read_as_setpoints(tmp_path):
+    t = 10.0 + 0.1 * np.arange(20)
+    p = np.column_stack([t, np.zeros_like(t), np.ones_like(t)])
+    v = np.tile([1.0, 0.0, 0.0], (len(t), 1))
+    write_mavros_setpoint_bag(tmp_path / "mav.bag", t, p, v, np.full(len(t), 0.5))
+    sp = load_log(tmp_path / "mav.bag").require_setpoints()
+    np.testing.assert_allclose(sp.t_s, t, atol=1e-9)
+    np.testing.assert_allclose(sp.positions_xyz, p)
+    np.testing.assert_allclose(sp.velocities_xyz, v)
+    np.testing.assert_allclose(sp.yaw_rad, 0.5, atol=1e-6)
