@@ -105,7 +105,7 @@ def test_cli_refuses_existing_output_without_overwrite(cli, tmp_path):
     out = tmp_path / "run"
     args = ["annotate", "synth", out, "--frames", "2", "--size", "64x36", "--seed", "1"]
     code, stdout, _ = cli(*args)
-    assert code == 0 and "truth.json" in stdout
+    assert code == 0 and "truth.json" in stdout.replace("\n", "")
     before = (out / "truth.json").read_text()
     code, _, err = cli(*args, "--seed", "2")
     assert code == 2 and "output exists" in err and "--overwrite" in err
