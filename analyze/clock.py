@@ -30,14 +30,20 @@ def _speed_profile(traj: Trajectory, grid: np.ndarray) -> np.ndarray:
     return np.interp(grid, traj.t_s, speed)
 
 
-def estimate_clock_offset(ref: Trajectory, other: Trajectory, max_offset_s: float = 5.0) -> ClockOffset:
-    """Offset to add to ``other``'s stamps so its motion lines up with ``ref``'s (search ``+-max_offset_s``)."""
+def estimate_clock_offset(ref: Trajectory, other: Trajectory, max_offset_s: float | None = None) -> ClockOffset:
+    """Offset to add to ``other``'s stamps so its motion lines up with ``ref``'s.
+
+    Any offset is searched (the clocks may differ by hours: a ULog counts from boot, a bag from the
+    epoch) unless ``max_offset_s`` bounds it; an offset must leave the two overlapping by at least a
+    quarter of the shorter log.
+    """
+    from scipy.signal import correlate, correlation_lags
+
     if len(ref) < 3 or len(other) < 3:
         raise AnalyzeInputError("clock offset: both trajectories need at least 3 poses")
     dt = 1.0 / GRID_HZ
-    # a common grid on ref's clock; other's profile is sampled on the same grid shifted by -offset
-    g_ref = np.arange(ref.t_s[0], ref.t_s[-1], dt)
-    g_oth = np.arange(other.t_s[0], other.t_s[-1], dt)
+    g_ref = ref.t_s[0] + np.arange(int((ref.t_s[-1] - ref.t_s[0]) / dt)) * dt
+    g_oth = other.t_s[0] + np.arange(int((other.t_s[-1] - other.t_s[0]) / dt)) * dt
     if len(g_ref) < 10 or len(g_oth) < 10:
         raise AnalyzeInputError("clock offset: the trajectories are shorter than 0.1 s")
     a = _speed_profile(ref, g_ref)
@@ -46,16 +52,19 @@ def estimate_clock_offset(ref: Trajectory, other: Trajectory, max_offset_s: floa
     b = b - b.mean()
     if np.std(a) < 1e-9 or np.std(b) < 1e-9:
         raise AnalyzeInputError("clock offset: a trajectory does not move (no speed profile to correlate)")
-    corr = np.correlate(a, b, mode="full")  # lag k: a[n + k] ~ b[n]
-    lags = np.arange(-len(b) + 1, len(a))
-    # lag k (samples) means other's sample n sits at ref time g_ref[0] + (n + k) dt
-    offsets = g_ref[0] + lags * dt - g_oth[0]
-    # normalise by the overlap so short overlaps at the edges do not win
-    overlap = np.correlate(np.ones_like(a), np.ones_like(b), mode="full")
-    ok = (np.abs(offsets) <= max_offset_s) & (overlap >= 0.25 * min(len(a), len(b)))
+    corr = correlate(a, b, mode="full", method="auto")  # lag k: a[n + k] ~ b[n]
+    lags = correlation_lags(len(a), len(b), mode="full")
+    # lag k means other's sample n sits at ref time g_ref[0] + (n + k) dt
+    offsets = (g_ref[0] - g_oth[0]) + lags * dt
+    # the raw (biased) correlation: larger overlaps win ties, so a partial match at the edge or one
+    # period of a repetitive motion away does not beat the full match
+    overlap = np.minimum(len(a), lags + len(b)) - np.maximum(0, lags)
+    ok = overlap >= 0.25 * min(len(a), len(b))
+    if max_offset_s is not None:
+        ok &= np.abs(offsets) <= max_offset_s
     if not ok.any():
         raise AnalyzeInputError(f"clock offset: no overlap of the two trajectories within +-{max_offset_s} s")
-    score = np.where(ok, corr / overlap, -np.inf)
+    score = np.where(ok, corr, -np.inf)
     k = int(np.argmax(score))
     off = offsets[k]
     if 0 < k < len(score) - 1 and np.isfinite(score[k - 1]) and np.isfinite(score[k + 1]):
@@ -65,8 +74,6 @@ def estimate_clock_offset(ref: Trajectory, other: Trajectory, max_offset_s: floa
             off += 0.5 * (y0 - y2) / denom * dt
     shifted = other.shifted(off)
     lo, hi = max(ref.t_s[0], shifted.t_s[0]), min(ref.t_s[-1], shifted.t_s[-1])
-    g = np.arange(lo, hi, dt)
-    ca = _speed_profile(ref, g)
-    cb = _speed_profile(shifted, g)
-    rho = float(np.corrcoef(ca, cb)[0, 1]) if len(g) > 2 else float("nan")
+    g = lo + np.arange(max(int((hi - lo) / dt), 0)) * dt
+    rho = float(np.corrcoef(_speed_profile(ref, g), _speed_profile(shifted, g))[0, 1]) if len(g) > 2 else float("nan")
     return ClockOffset(float(off), rho)

@@ -20,7 +20,8 @@ from analyze_synth import write_flight
 def _wiggle(t, seed=0):
     rng = np.random.default_rng(seed)
     a = rng.uniform(0.5, 1.5, (3, 4))
-    P = np.column_stack([sum(a[k, j] * np.sin((j + 1) * 0.7 * t + k) for j in range(4)) for k in range(3)])
+    w = (0.7, 1.13, 1.9, 2.9)  # incommensurate: the motion does not repeat
+    P = np.column_stack([sum(a[k, j] * np.sin(w[j] * t + k) for j in range(4)) for k in range(3)])
     return P
 
 
@@ -37,6 +38,17 @@ def test_clock_offset_is_recovered_by_speed_correlation_even_in_another_frame():
     fixed = compute_drift(ref, est, 25.0, window_s=9.0, clock_offset_s=off.offset_s, max_diff_s=0.02)
     raw = compute_drift(ref, est, 25.0, window_s=9.0, max_diff_s=0.02)
     assert fixed.ape["rmse"] < 0.2 * raw.ape["rmse"]  # residual: stamp mismatch of the nearest association
+
+
+def test_clock_offset_across_clocks_hours_apart():
+    """A log stamped from boot against one stamped from the epoch."""
+    t = np.arange(0.0, 60.0, 0.02)
+    ref = Trajectory.build("mocap", t + 1.7e9, _wiggle(t, seed=4))
+    est = Trajectory.build("vio", t[500:2500] - t[500] + 12.0, _wiggle(t[500:2500], seed=4))  # 40 s of it
+    off = estimate_clock_offset(ref, est)
+    assert off.offset_s == pytest.approx(1.7e9 + t[500] - 12.0, abs=0.005)
+    with pytest.raises(AnalyzeInputError, match="within \\+-5.0 s"):
+        estimate_clock_offset(ref, est, max_offset_s=5.0)
 
 
 def test_clock_offset_needs_motion():
