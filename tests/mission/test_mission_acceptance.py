@@ -1,0 +1,31 @@
+"""Issue 7's mission acceptance in the simulator: seeded trials of the med-kit at 0.5 m/s
+(>= 9/10 in mocap mode, >= 8/10 in vision mode with oracle keypoints) and moving targets."""
+
+import pytest
+
+from fly.campaign import run_sim
+
+
+def _successes(tmp_path, n, **kw):
+    results = [run_sim("medkit", 0.5, seed=s, out=tmp_path / f"f{s}", **kw) for s in range(n)]
+    return sum(r.success for r in results), [r.reason for r in results if not r.success]
+
+
+@pytest.mark.slow
+def test_medkit_at_half_a_metre_per_second_in_mocap_mode_succeeds_9_of_10(tmp_path):
+    k, reasons = _successes(tmp_path, 10, mode="mocap")
+    assert k >= 9, reasons
+
+
+@pytest.mark.slow
+def test_medkit_at_half_a_metre_per_second_in_vision_mode_succeeds_8_of_10(tmp_path):
+    k, reasons = _successes(tmp_path, 10, mode="vision", keypoints="oracle")
+    assert k >= 8, reasons
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", ["linear", "turntable"])
+def test_moving_targets_are_grasped(tmp_path, target):
+    for mode in ("mocap", "vision"):
+        res = run_sim("medkit", 0.5, mode, target, seed=0, out=tmp_path / mode)
+        assert res.success, f"{mode}: {res.reason}"
