@@ -197,6 +197,55 @@ def run_synth(out: str | pathlib.Path, object_name: str = "medkit", board: tuple
                        pathlib.Path(coco_dir) if coco_dir is not None else None, frames, topics)
 
 
+def render_coco_dataset(coco_dir: str | pathlib.Path, object_name: str = "medkit", frames: int = 500,
+                        scenes: int = 10, seed: int = 0, size: tuple[int, int] = (1280, 720),
+                        camera: PinholeCamera | None = None, occluder_fraction: float = 0.3, clutter: int = 6,
+                        val_every: int = 5, distance_m: tuple[float, float] = (0.5, 2.0),
+                        overwrite: bool = False) -> pathlib.Path:
+    """Training data without a bag: ``frames`` rendered frames over ``scenes`` re-randomised tabletop scenes.
+
+    Each scene (board, object yaw, clutter, lighting, textures, occluder in about
+    ``occluder_fraction`` of them) gets an equal share of a fresh sweep, so the
+    dataset varies more than one ``run_synth`` sweep. Writes a COCO keypoint
+    dataset (every ``val_every``-th frame in ``val``) with depth and object poses;
+    returns ``coco_dir``.
+    """
+    if frames < 1 or scenes < 1:
+        raise AnnotateInputError(f"frames and scenes must be at least 1, got {frames} and {scenes}")
+    obj = load_object(object_name)
+    cam = camera or load_camera("d455_color")
+    if (cam.width, cam.height) != tuple(size):
+        cam = cam.resize(int(size[0]), int(size[1]))
+    seeds = np.random.SeedSequence(seed).spawn(scenes)
+    counts = [frames // scenes + (1 if k < frames % scenes else 0) for k in range(scenes)]
+    with atomic_output_dir(coco_dir, overwrite) as tmp:
+        coco = CocoDatasetWriter(tmp, obj, info={"source": "annotate render_coco_dataset", "seed": seed})
+        k_total = 0
+        bar = track(range(frames), "rendering", total=frames)
+        for scene_idx, (ss, n) in enumerate(zip(seeds, counts)):
+            if n == 0:
+                continue
+            rng = np.random.default_rng(ss)
+            side = int(rng.choice([-1, 1]))
+            scene = tabletop_scene(obj, rng, clutter=clutter, occluder=bool(rng.random() < occluder_fraction),
+                                   view_side=side)
+            renderer = Renderer(scene)
+            for T_wc in sweep_poses(rng, scene_look_target(scene), n, distance_m, side):
+                next(bar, None)
+                f = renderer.render(cam, T_wc, rng)
+                split = "val" if val_every > 0 and k_total % val_every == val_every - 1 else "train"
+                coco.add(split, f.rgb, f.keypoints_uv_px, f.keypoints_vis, cam, f.depth_mm,
+                         T_wc.inverse() @ scene.T_world_object, T0_NS + int(round(k_total * 1e9 / FPS)),
+                         f"render:{seed}", k_total, extra={"scene": scene_idx})
+                k_total += 1
+        for _ in bar:  # finish the progress bar
+            pass
+        coco.close()
+        write_json(tmp / "summary.json", {"producer": "annotate render_coco_dataset", "object": obj.name,
+                                          "seed": seed, "scenes": scenes, "counts": coco.counts()})
+    return pathlib.Path(coco_dir)
+
+
 def load_sidecar(path: str | pathlib.Path) -> dict:
     """Read a ``softdrone.synth/1`` sidecar (``truth.json``); a clear error for anything else."""
     p = pathlib.Path(path)

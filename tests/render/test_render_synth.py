@@ -126,3 +126,17 @@ def test_cli_bad_options_exit_2_with_one_line(cli, tmp_path, bad, match):
     assert code == 2 and match in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_render_coco_dataset_spreads_frames_over_several_scenes(tmp_path):
+    from annotate.synth import render_coco_dataset
+
+    out = render_coco_dataset(tmp_path / "ds", frames=6, scenes=3, seed=4, size=(96, 54), clutter=1)
+    train = load_coco_keypoints(out / "train.json")
+    val = load_coco_keypoints(out / "val.json")
+    assert len(train.samples) + len(val.samples) == 6 and len(val.samples) == 1
+    scene_ids = sorted(s.annotation["scene"] for s in train.samples + val.samples)
+    assert scene_ids == [0, 0, 1, 1, 2, 2]
+    assert json.loads((out / "summary.json").read_text())["scenes"] == 3
+    with pytest.raises(Exception, match="output exists"):
+        render_coco_dataset(out, frames=1, scenes=1, size=(96, 54))
