@@ -31,7 +31,8 @@ metres; pixels 0-based, OpenCV centre convention)::
              occluder [K] ("" | "object" | "scene")}]
 
 :func:`labels_from_sidecar` turns the sidecar into simulated clicks in the
-labels format ``annotate run`` reads.
+labels format ``annotate run`` reads. :func:`render_coco_dataset` writes
+training data (COCO only, no bag) over several re-randomised scenes.
 """
 
 from __future__ import annotations
