@@ -62,19 +62,8 @@ def main() -> None:
     rng = np.random.default_rng(0)
     scene = tabletop_scene(load_object("medkit"), rng, occluder=True)
     w0 = time.perf_counter()
-    r = Renderer(scene)
+    r = Renderer(scene, threads=args.threads)
     print(f"scene build (BVH of {len(r._parts)} static parts + object): {1000 * (time.perf_counter() - w0):.0f} ms")
-    if args.threads:
-        _cast = r._cast
-
-        def cast_limited(sc, origin, dirs):
-            rays = np.empty((len(dirs), 6), np.float32)
-            rays[:, :3], rays[:, 3:] = origin, dirs
-            res = sc.cast_rays(o3d.core.Tensor(rays), nthreads=args.threads)
-            return {k: v.numpy() for k, v in res.items()}
-
-        r._cast = cast_limited  # noqa: SLF001 - benchmark-only thread limit
-        del _cast
     tgt = scene_look_target(scene)
     poses = []
     for k in range(args.frames):

@@ -209,12 +209,16 @@ def _transform_mesh(v: np.ndarray, T: SE3) -> np.ndarray:
 
 
 class Renderer:
-    """Ray-casting renderer of one :class:`Scene` (BVH built once; frames rendered on demand)."""
+    """Ray-casting renderer of one :class:`Scene` (BVH built once; frames rendered on demand).
 
-    def __init__(self, scene: Scene):
+    ``threads``: ray-casting threads (0 = all cores; set 1 in parallel worker processes).
+    """
+
+    def __init__(self, scene: Scene, threads: int = 0):
         import open3d as o3d
 
         self.scene = scene
+        self.threads = int(threads)
         self._o3d = o3d
         self._static = o3d.t.geometry.RaycastingScene()
         self._parts: dict[int, _Part] = {}
@@ -309,13 +313,13 @@ class Renderer:
         rays = np.empty((len(dirs), 6), np.float32)
         rays[:, :3] = origin
         rays[:, 3:] = dirs
-        res = scene.cast_rays(o3d.core.Tensor(rays))
+        res = scene.cast_rays(o3d.core.Tensor(rays), nthreads=self.threads)
         return {k: v.numpy() for k, v in res.items()}
 
     def _occluded(self, scene, p: np.ndarray, dirs: np.ndarray, tfar: float = np.inf) -> np.ndarray:
         o3d = self._o3d
         rays = np.concatenate([p, dirs], axis=1).astype(np.float32)
-        return scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=tfar).numpy().astype(bool)
+        return scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=tfar, nthreads=self.threads).numpy().astype(bool)
 
     # ---- ground truth ---------------------------------------------------
     def keypoints(self, camera: PinholeCamera, T_world_cam: SE3, T_world_object: SE3 | None = None
