@@ -45,15 +45,21 @@ def machine() -> str:
             f"{torch.get_num_threads()}, load avg {load:.1f}{gpu}; torch {torch.__version__}")
 
 
-def timeit(fn, repeats: int, warmup: int = 2) -> float:
+def timeit(fn, repeats: int, warmup: int = 2) -> tuple[float, float]:
+    """(median wall s, median process CPU s) per call; on a loaded machine the CPU time is the steadier figure."""
     for _ in range(warmup):
         fn()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return statistics.median(wall), statistics.median(cpu)
+
+
+def fmt(t: tuple[float, float]) -> str:
+    return f"{1e3 * t[0]:8.1f} ms wall ({1 / t[0]:5.2f} Hz), {1e3 * t[1]:8.1f} ms CPU"
 
 
 def bench_inference(repeats: int, threads: int) -> None:
@@ -78,11 +84,11 @@ def bench_inference(repeats: int, threads: int) -> None:
         sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         xn = x.numpy()
         t_ort = timeit(lambda: sess.run(None, {"input": xn}), repeats)
-    print(f"  torch eager (NCHW)          {1e3 * t_torch:8.1f} ms  ({1 / t_torch:5.2f} Hz)")
-    print(f"  torch eager (channels_last) {1e3 * t_cl:8.1f} ms  ({1 / t_cl:5.2f} Hz)")
-    print(f"  ONNX Runtime (CPU EP)       {1e3 * t_ort:8.1f} ms  ({1 / t_ort:5.2f} Hz); "
-          f"max |cmap diff| vs torch {info['max_abs_diff_cmap']:.1e}")
-    print(f"  ratio torch eager / ONNX Runtime = {t_torch / t_ort:.2f}; channels_last / NCHW = {t_cl / t_torch:.2f}")
+    print(f"  torch eager (NCHW)          {fmt(t_torch)}")
+    print(f"  torch eager (channels_last) {fmt(t_cl)}")
+    print(f"  ONNX Runtime (CPU EP)       {fmt(t_ort)}; max |cmap diff| vs torch {info['max_abs_diff_cmap']:.1e}")
+    print(f"  ratio torch eager / ONNX Runtime = {t_torch[0] / t_ort[0]:.2f} wall, {t_torch[1] / t_ort[1]:.2f} CPU; "
+          f"channels_last / NCHW = {t_cl[0] / t_torch[0]:.2f} wall, {t_cl[1] / t_torch[1]:.2f} CPU")
     if torch.cuda.is_available():
         bench_gpu_inference(model, x, repeats)
 
@@ -97,8 +103,8 @@ def bench_gpu_inference(model, x, repeats: int) -> None:
             m(xg)
         torch.cuda.synchronize()
 
-    print(f"  torch CUDA fp32             {1e3 * timeit(lambda: run(False), repeats, 5):8.2f} ms")
-    print(f"  torch CUDA autocast fp16    {1e3 * timeit(lambda: run(True), repeats, 5):8.2f} ms")
+    print(f"  torch CUDA fp32             {1e3 * timeit(lambda: run(False), repeats, 5)[0]:8.2f} ms")
+    print(f"  torch CUDA autocast fp16    {1e3 * timeit(lambda: run(True), repeats, 5)[0]:8.2f} ms")
     from train.export import tensorrt_available
 
     if not tensorrt_available():
@@ -137,8 +143,9 @@ def bench_training(steps: int, device: str) -> None:
             if device == "cuda":
                 torch.cuda.synchronize()
 
-        t = timeit(step, steps, warmup=1)
-        print(f"  {name:24s} batch {bs:3d}: {bs / t:7.2f} images/s ({1e3 * t:7.0f} ms/step)")
+        t, c = timeit(step, steps, warmup=1)
+        print(f"  {name:24s} batch {bs:3d}: {bs / t:7.2f} images/s wall ({1e3 * t:7.0f} ms/step), "
+              f"{bs / c:7.2f} images per CPU s")
 
 
 def bench_learning(frames: int, minutes: float, workdir: pathlib.Path, render_size: tuple[int, int]) -> None:

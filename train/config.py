@@ -34,7 +34,10 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class AugmentConfig:
-    """The paper's augmentations: rotation, translation, scale, brightness/contrast."""
+    """The paper's augmentations: rotation, translation, scale, brightness/contrast.
+
+    The paper names the kinds, not the magnitudes: these ranges are ours.
+    """
 
     enabled: bool = True
     rotation_deg: float = 15.0

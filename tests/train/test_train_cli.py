@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 
 def test_info_prints_the_trt_pose_parameter_count(cli):
     code, out, _ = cli("train", "info", "--cmap", "18", "--paf", "42")
@@ -9,6 +11,7 @@ def test_info_prints_the_trt_pose_parameter_count(cli):
     assert "20,765,308" in out and "resnet18_baseline_att" in out
 
 
+@pytest.mark.slow
 def test_fit_eval_export_from_the_command_line(cli, blob_dataset, tmp_path):
     run = tmp_path / "run"
     code, out, err = cli("train", "fit", blob_dataset, "--out", run, "--epochs", "1", "--input-size", "64x64",

@@ -76,6 +76,7 @@ def test_checkpoint_of_another_kind_is_refused(tmp_path, tiny_run):
     with pytest.raises(TrainInputError, match="not a softdrone training checkpoint"):
         run_export(tmp_path / "trt_pose.pth", tmp_path / "out")
     ckpt, _ = load_checkpoint(tiny_run)
+    ckpt = {**ckpt, "optimizer": None}  # smaller files
     torch.save({**ckpt, "architecture": "densenet121_baseline_att"}, tmp_path / "dense.pt")
     with pytest.raises(TrainInputError, match="architecture 'densenet121_baseline_att'"):
         run_export(tmp_path / "dense.pt", tmp_path / "out")

@@ -41,6 +41,7 @@ def test_resume_continues_after_the_last_epoch(blob_dataset, tmp_path, tiny):
         run_fit(blob_dataset, run, resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_seeded_runs_repeat(blob_dataset, tmp_path, tiny):
     a = run_fit(blob_dataset, tmp_path / "a", progress=False, **tiny)
     b = run_fit(blob_dataset, tmp_path / "b", progress=False, **tiny)

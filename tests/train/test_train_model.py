@@ -17,13 +17,13 @@ def test_parameter_count_equals_trt_pose_for_18_keypoints_21_links():
 
 
 def test_parameter_count_grows_by_the_output_convs_only():
-    base = count_parameters(resnet18_baseline_att(3, 4))
-    assert count_parameters(resnet18_baseline_att(4, 4)) - base == 256 + 1       # one more 1x1 cmap filter
-    assert count_parameters(resnet18_baseline_att(3, 6)) - base == 2 * (256 + 1)
+    base = count_parameters(resnet18_baseline_att(3, 4, 8))
+    assert count_parameters(resnet18_baseline_att(4, 4, 8)) - base == 8 + 1       # one more 1x1 cmap filter
+    assert count_parameters(resnet18_baseline_att(3, 6, 8)) - base == 2 * (8 + 1)
 
 
 def test_backbone_state_dict_keys_are_torchvision_resnet18_keys():
-    keys = set(resnet18_baseline_att(3, 4)[0].resnet.state_dict())
+    keys = set(resnet18_baseline_att(3, 4, 8)[0].resnet.state_dict())
     assert set(TORCHVISION_KEYS) <= keys
     assert len(keys) == 122 - 2  # torchvision resnet18 has 122 entries incl. fc.weight, fc.bias
     assert not any(k.startswith("fc.") for k in keys)
@@ -51,11 +51,11 @@ def test_zero_links_give_an_empty_paf_and_every_parameter_a_gradient():
 
 
 def test_pretrained_torchvision_weights_load_into_the_backbone(tmp_path):
-    src = resnet18_baseline_att(3, 4)[0].resnet
+    src = resnet18_baseline_att(3, 4, 8)[0].resnet
     sd = {k: torch.randn_like(v, dtype=torch.float32) if v.is_floating_point() else v for k, v in src.state_dict().items()}
     sd["fc.weight"], sd["fc.bias"] = torch.zeros(1000, 512), torch.zeros(1000)
     torch.save(sd, tmp_path / "resnet18.pth")
-    model = resnet18_baseline_att(3, 4)
+    model = resnet18_baseline_att(3, 4, 8)
     ignored = load_pretrained(model, tmp_path / "resnet18.pth")
     assert ignored == ["fc.weight", "fc.bias"]
     assert torch.equal(model[0].resnet.layer3[1].conv2.weight,
@@ -65,6 +65,6 @@ def test_pretrained_torchvision_weights_load_into_the_backbone(tmp_path):
 def test_pretrained_weights_of_another_network_are_refused(tmp_path):
     torch.save({"features.0.weight": torch.zeros(3)}, tmp_path / "vgg.pth")
     with pytest.raises(TrainInputError, match="not torchvision resnet18 weights"):
-        load_pretrained(resnet18_baseline_att(3, 4), tmp_path / "vgg.pth")
+        load_pretrained(resnet18_baseline_att(3, 4, 8), tmp_path / "vgg.pth")
     with pytest.raises(TrainInputError, match="not found"):
-        load_pretrained(resnet18_baseline_att(3, 4), tmp_path / "none.pth")
+        load_pretrained(resnet18_baseline_att(3, 4, 8), tmp_path / "none.pth")
