@@ -305,17 +305,21 @@ def register(a_obj: np.ndarray, b_cam: np.ndarray, config: RegistrationConfig | 
     R, w_tim, iters = gnc_tls_rotation(ac[j] - ac[i], bc[j] - bc[i], 2.0 * c, cfg)
     if np.count_nonzero(w_tim) < 2:
         return _invalid(n_all, "rotation GNC kept fewer than two consistent pairs", len(clique))
-    t = tls_translation(bc - ac @ R.T, c)
 
-    # inliers of the TLS problem, then a least-squares refit on them. The refit
-    # also starts from the least-squares pose of the whole clique: with 3-4 noisy
-    # inliers the TIM-based pose can leave a true inlier just outside c, and the
-    # TLS cost decides between the two.
+    # inliers of the TLS problem, then a least-squares refit on them. With every
+    # TIM within its bound the clique is consistent and its least-squares pose is
+    # the start; otherwise the TIM rotation + TLS translation is, and the clique's
+    # least-squares pose is tried as well (with 3-4 noisy inliers the TIM-based
+    # pose can leave a true inlier just outside c); the TLS cost decides.
+    starts = ["clique_ls"] if w_tim.all() else ["tls", "clique_ls"]
     best: tuple[float, SE3, np.ndarray] | None = None
-    for start in ("tls", "clique_ls"):
+    for start in starts:
         if start == "clique_ls" and best is not None and best[2].all():
             break                  # the TLS start kept the whole clique: the clique's LS pose is that result
-        T0 = SE3(R, t) if start == "tls" else least_squares_pose(ac, bc)
+        if start == "tls":
+            T0 = SE3(R, tls_translation(bc - ac @ R.T, c))
+        else:
+            T0 = least_squares_pose(ac, bc)
         T, inl = _refit(ac, bc, T0, c, cfg.min_inliers)
         if inl is None:
             continue
@@ -326,7 +330,7 @@ def register(a_obj: np.ndarray, b_cam: np.ndarray, config: RegistrationConfig | 
     if best is None:
         return _invalid(n_all, f"fewer than {cfg.min_inliers} points within {c * 1000:.1f} mm of the fit", len(clique))
     _, T, inl = best
-    if spread_off_line(ac[inl]) < min_spread:
+    if not inl.all() and spread_off_line(ac[inl]) < min_spread:
         return _invalid(n_all, "inliers are collinear", len(clique))
     mask = np.zeros(n_all, dtype=bool)
     mask[idx[clique[inl]]] = True
