@@ -279,6 +279,7 @@ def fit(dataset: str | pathlib.Path, out: str | pathlib.Path, cfg: TrainConfig, 
 def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: bool, deadline: float | None,
          progress: bool, d: _Dist, t_start: float) -> FitResult:
     ckpt = None
+    train_split, val_split = load_dataset(dataset)  # bad data fails before the run dir is touched
     if d.main:
         prepare_run_dir(out, resume, overwrite)
     _barrier(d)
@@ -291,7 +292,6 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
     device = _device(cfg, d)
     amp = bool(cfg.amp and device.type == "cuda")
 
-    train_split, val_split = load_dataset(dataset)
     names, skeleton = train_split.keypoint_names, train_split.skeleton
     norm = (tuple(ckpt["norm"]["mean"]), tuple(ckpt["norm"]["std"])) if ckpt else None
     if ckpt and list(ckpt["keypoint_names"]) != list(names):

@@ -72,3 +72,10 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
         resolve_config(epochs=0)
     cfg = resolve_config(overrides={"model.input_size": [456, 128]}, upsample_channels=64)
     assert cfg.model.input_size == (456, 128) and cfg.model.upsample_channels == 64
+
+
+def test_bad_dataset_leaves_no_run_dir(tmp_path):
+    (tmp_path / "ds").mkdir()
+    with pytest.raises(TrainInputError, match="no train.json"):
+        run_fit(tmp_path / "ds", tmp_path / "run")
+    assert not (tmp_path / "run").exists()
