@@ -229,7 +229,8 @@ class SimCamera:
 
 # ---------------------------------------------------------------------------
 class SimGripper:
-    """The soft gripper in the simulator: acknowledged states, closing with a latency.
+    """The soft gripper in the simulator: acknowledged states, closing with a latency
+    (mean ``close_latency_s``, Gaussian jitter ``latency_jitter_s``: servo and tendon release).
 
     When "closed" completes, :func:`fly.grasp_model.evaluate_grasp` judges the
     true poses; a caught object's mass (and momentum) is attached to the vehicle
@@ -238,13 +239,16 @@ class SimGripper:
 
     def __init__(self, vehicle: SimVehicle, states: dict[str, GripperCommand], object_model: ObjectModel,
                  target: TargetMotion, grasp_offset_m: float, close_latency_s: float = 0.05,
-                 faults: SimFaults | None = None) -> None:
+                 faults: SimFaults | None = None, latency_jitter_s: float = 0.0,
+                 rng: np.random.Generator | None = None) -> None:
         self.vehicle = vehicle
         self.states = states
         self.obj = object_model
         self.target = target
         self.grasp_offset_m = grasp_offset_m
         self.close_latency_s = close_latency_s
+        self.latency_jitter_s = latency_jitter_s
+        self.rng = rng if rng is not None else np.random.default_rng(0)
         self.faults = faults or SimFaults()
         self._state: str | None = None
         self._angles = (0.0, 0.0)
@@ -265,7 +269,8 @@ class SimGripper:
         self._state = name
         self._angles = (cmd.front_winch_rad, cmd.rear_winch_rad)
         if name == "closed" and self.t_closed_s is None:
-            self.vehicle.schedule(self.vehicle.now() + self.close_latency_s, self._close)
+            latency = max(0.0, self.close_latency_s + self.latency_jitter_s * float(self.rng.standard_normal()))
+            self.vehicle.schedule(self.vehicle.now() + latency, self._close)
         return True
 
     def winch_angles_rad(self) -> tuple[float, float]:

@@ -20,8 +20,9 @@ from softdrone_core.transforms import SE3
 def grasp_axis_world(T_world_object: SE3, object_model: ObjectModel, p_from_world=None) -> np.ndarray:
     """Horizontal unit grasp axis in world; flipped to point away from ``p_from_world`` if given."""
     yaw = T_world_object.yaw()
-    a = SE3.from_yaw(yaw).R @ np.asarray(object_model.grasp_axis, dtype=float)
-    a[2] = 0.0
+    c, s = math.cos(yaw), math.sin(yaw)
+    g = object_model.grasp_axis
+    a = np.array([c * g[0] - s * g[1], s * g[0] + c * g[1], 0.0])
     n = float(np.linalg.norm(a))
     a = a / n if n > 1e-9 else np.array([math.cos(yaw), math.sin(yaw), 0.0])
     if p_from_world is not None:

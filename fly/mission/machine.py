@@ -375,7 +375,11 @@ class GraspMission:
         t0 = v.now()
         t_ok: float | None = None
 
+        p_hold, yaw_hold = self._sp.p_world, self._sp.yaw_rad
+
         def hold_sp(t: float, _st: VehicleState) -> Setpoint:
+            if static:  # hold where the alignment ended: the plan starts from wherever we are,
+                return Setpoint.hold(t, p_hold, yaw_hold)  # so estimate noise must not stir the hover
             sp = replace(self._start_for(self._target_state(t, static)), t_s=t)
             # the start moved (new estimate, end of the move): slide there at transit speed, no jump
             expected = self._sp.p_world + sp.v_world * self.dt

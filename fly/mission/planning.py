@@ -57,7 +57,11 @@ class _MinSnapTrajectory:
         self.t_end_s = traj.t_end_s
 
     def setpoint(self, t_s: float, target: TargetState) -> Setpoint:
-        return Setpoint.from_flat(t_s, self.traj.sample_moving(min(t_s, self.t_end_s), target))
+        t = min(t_s, self.t_end_s)
+        if target.T_world_object is self.traj.target0.T_world_object and not np.any(target.v_world) \
+                and not np.any(target.omega_world):
+            return Setpoint.from_flat(t_s, self.traj.sample(t))  # the frame frozen at planning (static target)
+        return Setpoint.from_flat(t_s, self.traj.sample_moving(t, target))
 
     def grasp_point_world(self, target: TargetState) -> np.ndarray:
         from ..planner import grasp_frame

@@ -47,8 +47,10 @@ class SimFileConfig:
     mission: MissionConfig = field(default_factory=MissionConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     camera_rate_hz: float = 30.0  # D455 colour stream (paper: 30 fps)
+    rendered_camera_rate_hz: float = 15.0  # D455 at 15 fps when images are rendered (CPU ray casting is the cost)
     render_size: tuple[int, int] = (424, 240)  # rendered images: the D455 424x240 colour mode (CPU ray casting costs ~4 us/px)
     gripper_close_latency_s: float = 0.05  # ours: servo release + finger snap
+    gripper_latency_jitter_s: float = 0.01  # ours: 1 sigma of that latency
 
 
 @dataclass(frozen=True)
@@ -74,26 +76,46 @@ def _load_file_config(path: pathlib.Path | None) -> SimFileConfig:
     return from_dict(data, SimFileConfig, source=str(path))
 
 
-def _scene(spec: SimFlightSpec, rng: np.random.Generator):
-    """True target pose, table surfaces, drone start and the operator's prior."""
+def _target_and_surfaces(spec: SimFlightSpec, rng: np.random.Generator):
+    """True target pose and the surfaces under it: a small stand (static), none for the
+    walking quadruped (linear) or the turntable (its arm sweeps; physics ignores it)."""
     yaw = float(rng.uniform(-math.pi, math.pi))
     z = QUADRUPED_BACK_M if spec.target == "linear" else TABLE_HEIGHT_M
     T_world_obj = SE3.from_yaw(yaw, (0.0, 0.0, z))
     surfaces: tuple[SurfaceConfig, ...] = ()
     if spec.target == "static":
         surfaces = (SurfaceConfig((0.0, 0.0), (TABLE_HALF_SIZE_M, TABLE_HALF_SIZE_M), TABLE_HEIGHT_M),)
-    # the drone starts behind the target along its grasp axis (either end), +-30 deg
+    return T_world_obj, surfaces
+
+
+def _start_and_prior(T_world_obj: SE3, rng: np.random.Generator):
+    """Drone start on the floor behind the target along its grasp axis (either end, +-30 deg)
+    and the operator's prior (true pose + noise)."""
+    yaw = T_world_obj.yaw()
     side = 1.0 if rng.random() < 0.5 else -1.0
     a = yaw + (0.0 if side > 0 else math.pi) + math.radians(rng.uniform(-30.0, 30.0))
     r = float(rng.uniform(*START_DISTANCE_M))
-    p0 = np.array([-r * math.cos(a), -r * math.sin(a), 0.0])
-    yaw0 = math.atan2(-p0[1], -p0[0])
+    p0 = T_world_obj.t * np.array([1.0, 1.0, 0.0]) + np.array([-r * math.cos(a), -r * math.sin(a), 0.0])
+    yaw0 = math.atan2(T_world_obj.t[1] - p0[1], T_world_obj.t[0] - p0[0])
     prior_p = T_world_obj.t + np.append(rng.normal(0.0, PRIOR_SIGMA_M, 2), 0.0)
     prior_yaw = yaw + math.radians(rng.normal(0.0, PRIOR_SIGMA_YAW_DEG))
-    return T_world_obj, surfaces, p0, yaw0, TargetPrior(prior_p, prior_yaw)
+    return p0, yaw0, TargetPrior(prior_p, prior_yaw)
 
 
-def _renderer(obj, T_world_obj, surfaces, seed: int):
+def _rendered_scene(spec: SimFlightSpec, obj, rng: np.random.Generator):
+    """For rendered static flights: the annotation tabletop scene (board, clutter, random
+    lighting: what the detector was trained on), its table as the physics surface."""
+    from softdrone_core.render import Renderer
+    from softdrone_core.render_scene import tabletop_scene
+
+    scene = tabletop_scene(obj, rng, clutter=4)
+    tb = scene.table
+    surf = SurfaceConfig((float(tb.T_world_table.t[0]), float(tb.T_world_table.t[1])),
+                         (tb.size_m[0] / 2.0, tb.size_m[1] / 2.0), tb.height_m)
+    return Renderer(scene), scene.T_world_object, (surf,)
+
+
+def _simple_renderer(obj, T_world_obj, surfaces, seed: int):
     from softdrone_core.render import Renderer, Scene, Table
 
     table = None
@@ -133,8 +155,15 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
     obj = load_object(spec.object_name)
     faults = from_dict(spec.faults, SimFaults, source="faults")
     ss = np.random.SeedSequence(spec.seed)
-    r_scene, r_world, r_mission, r_perc, r_cam, r_mocap = (np.random.default_rng(s) for s in ss.spawn(6))
-    T_world_obj, surfaces, p0, yaw0, prior = _scene(spec, r_scene)
+    r_scene, r_world, r_mission, r_perc, r_cam, r_mocap, r_grip = (np.random.default_rng(s) for s in ss.spawn(7))
+    renderer = None
+    if spec.render and spec.mode == "vision" and spec.target == "static":
+        renderer, T_world_obj, surfaces = _rendered_scene(spec, obj, r_scene)
+    else:
+        T_world_obj, surfaces = _target_and_surfaces(spec, r_scene)
+        if spec.render and spec.mode == "vision":
+            renderer = _simple_renderer(obj, T_world_obj, surfaces, spec.seed)
+    p0, yaw0, prior = _start_and_prior(T_world_obj, r_scene)
     est_mode = "mocap" if spec.mode == "mocap" else "vio"
     sim_cfg = replace(fc.sim, estimate=replace(fc.sim.estimate, mode=est_mode),
                       surfaces=tuple(fc.sim.surfaces) + surfaces)
@@ -145,17 +174,14 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
     vehicle = SimVehicle(world, faults, target, control_rate_hz=mcfg.control_rate_hz)
     planner = MinSnapGraspPlanner(obj.grasp_axis, mcfg.grasp_offset_m)
     offset = planner.grasp_offset_m
-    gripper = SimGripper(vehicle, load_gripper_states(), obj, target, offset, fc.gripper_close_latency_s, faults)
+    gripper = SimGripper(vehicle, load_gripper_states(), obj, target, offset, fc.gripper_close_latency_s, faults,
+                         fc.gripper_latency_jitter_s, r_grip)
     mount = load_drone().cameras["front"]
     camera = None
     if spec.mode == "vision":
-        cam = mount.camera
-        renderer = None
-        if spec.render:
-            cam = cam.resize(*fc.render_size)
-            renderer = _renderer(obj, T_world_obj, surfaces, spec.seed)
-        camera = SimCamera(vehicle, cam, mount.T_body_camera, gripper.object_pose, fc.camera_rate_hz, renderer,
-                           r_cam, faults)
+        cam = mount.camera.resize(*fc.render_size) if renderer is not None else mount.camera
+        rate = fc.rendered_camera_rate_hz if renderer is not None else fc.camera_rate_hz
+        camera = SimCamera(vehicle, cam, mount.T_body_camera, gripper.object_pose, rate, renderer, r_cam, faults)
         tracker = _tracker(spec, obj, mount.T_body_camera, r_perc)
     else:
         tracker = MocapTargetTracker(gripper.object_pose, target.state, r_mocap)

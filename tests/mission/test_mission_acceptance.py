@@ -29,3 +29,12 @@ def test_moving_targets_are_grasped(tmp_path, target):
     for mode in ("mocap", "vision"):
         res = run_sim("medkit", 0.5, mode, target, seed=0, out=tmp_path / mode)
         assert res.success, f"{mode}: {res.reason}"
+
+
+@pytest.mark.slow
+def test_campaign_runs_flights_in_parallel_processes(tmp_path):
+    from fly.campaign import run_campaign
+
+    res = run_campaign(["medkit", "box"], [0.5], trials=1, mode="mocap", jobs=2, out=tmp_path / "c")
+    assert res.flown_now == 2 and set(res.successes) == {("medkit", 0.5), ("box", 0.5)}
+    assert all(n == 1 for _, n in res.successes.values())
