@@ -29,9 +29,12 @@ topic                          type                                 content
 ``/mission/event``             std_msgs/String                      JSON ``{"event": name, ...data}``
 =============================  ===================================  =====================================
 
-Mission events: ``takeoff``, ``observe``, ``converged``, ``aligned``, ``plan``,
-``execute``, ``grasp_trigger``, ``grasp_close``, ``impulse``, ``hover``, ``land``,
-``landed``, ``abort`` (with ``reason``), ``outcome``.
+Mission events (in flight order; :mod:`fly.mission.machine`): ``takeoff``,
+``gripper_observation``, ``observe`` (observation point), ``converged``, ``align``
+(aligned start), ``aligned``, ``plan`` (t_grasp_s, grasp_point, target estimate),
+``execute``, ``gripper_pre_grasp``, ``grasp_trigger`` (by distance or time, along-axis
+distance), ``gripper_closed``, ``grasp_close``, ``impulse``, ``hover``, ``land``,
+``landed``, ``abort`` (``reason``, ``phase``), ``land_failed``, ``outcome``.
 
 :class:`FlightLogWriter` builds the folder under a temporary name and renames it
 into place when closed (a flight log is complete or absent);
