@@ -17,7 +17,9 @@ Run: ``.venv/bin/python benchmarks/bench_perception.py [--trials 200] [--gtsam-t
    Success: rotation error < 2 deg and object position error in the camera frame
    < 5 mm. Prints success rates and median errors per cell, median times per N
    (wall clock and the thread's CPU time: on a shared machine the CPU time is the
-   steadier figure), and the time ratio of each peer to ours.
+   steadier figure), and the time ratio of each peer to ours. Each method runs
+   over a cell's problems in its own pass (interleaving them per problem leaves
+   every method with cold caches and doubles our time).
 2. Smoother: ``TargetSmoother.add`` + ``estimate`` latency at 30 Hz with a 1 s lag
    (target at 0.3 m/s, 2 cm / 2 deg noise, 20 s).
 """
@@ -93,6 +95,19 @@ def gtsam_gnc(a: np.ndarray, b: np.ndarray) -> SE3 | None:
     return SE3.from_gtsam(result.atPose3(X)).inverse()
 
 
+def _solve(method: str, p) -> SE3 | None:
+    if method == "oracle":
+        return oracle_pose(p)
+    if method == "ours":
+        r = register(p.a_obj, p.b_cam)
+        return r.T_cam_object if r.valid else None
+    if method == "o3d_ransac":
+        return o3d_ransac(p.a_obj, p.b_cam, refit=False)
+    if method == "o3d_ransac+ls":
+        return o3d_ransac(p.a_obj, p.b_cam, refit=True)
+    return gtsam_gnc(p.a_obj, p.b_cam)
+
+
 def bench_registration(trials: int, gtsam_trials: int) -> None:
     with_gtsam = gtsam_trials > 0
     methods = ["oracle", "ours", "o3d_ransac", "o3d_ransac+ls"] + (["gtsam_gnc_tls"] if with_gtsam else [])
@@ -109,23 +124,11 @@ def bench_registration(trials: int, gtsam_trials: int) -> None:
             rng = np.random.default_rng(2026 + 1000 * n + int(round(ratio * 100)))
             succ = {m: 0 for m in methods}
             errs: dict[str, list] = {m: [] for m in methods}
-            for trial in range(trials):
-                p = make_problem(n, ratio, rng)
-                for m in methods:
-                    if m == "gtsam_gnc_tls" and trial >= gtsam_trials:
-                        continue
+            problems = [make_problem(n, ratio, rng) for _ in range(trials)]
+            for m in methods:      # one method at a time over the cell's problems (warm caches for each)
+                for p in problems[: gtsam_trials if m == "gtsam_gnc_tls" else trials]:
                     c0, t0 = time.thread_time(), time.perf_counter()
-                    if m == "oracle":
-                        T = oracle_pose(p)
-                    elif m == "ours":
-                        r = register(p.a_obj, p.b_cam)
-                        T = r.T_cam_object if r.valid else None
-                    elif m == "o3d_ransac":
-                        T = o3d_ransac(p.a_obj, p.b_cam, refit=False)
-                    elif m == "o3d_ransac+ls":
-                        T = o3d_ransac(p.a_obj, p.b_cam, refit=True)
-                    else:
-                        T = gtsam_gnc(p.a_obj, p.b_cam)
+                    T = _solve(m, p)
                     times.setdefault((m, n), []).append(time.perf_counter() - t0)
                     cpu.setdefault((m, n), []).append(time.thread_time() - c0)
                     e = pose_errors(T, p.T_cam_object) if T is not None else (np.inf, np.inf)
