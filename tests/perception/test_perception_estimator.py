@@ -93,3 +93,15 @@ def test_make_estimator_builds_the_oracle_without_a_model():
                          oracle=OracleConfig(pixel_sigma_px=0.0, depth_sigma_m=0.0))
     e = est.update(CameraFrame(0.0, CAM), _body_pose(0.0, constant_velocity_target))
     assert np.linalg.norm(e.T_world_object.t - constant_velocity_target(0.0).t) < 1e-6
+
+
+def test_estimator_config_loads_nested_sections_and_names_bad_fields():
+    from softdrone_core.config import from_dict
+    from softdrone_core.errors import ConfigError
+
+    cfg = from_dict({"smoother": {"lag_s": 2.0}, "registration": {"noise_bound_m": 0.02}}, EstimatorConfig)
+    assert cfg.smoother.lag_s == 2.0 and cfg.registration.noise_bound_m == 0.02
+    with pytest.raises(ConfigError, match="unknown field 'smoother.lag'"):
+        from_dict({"smoother": {"lag": 2.0}}, EstimatorConfig, source="fly.yaml")
+    with pytest.raises(ConfigError, match="lag_s must be > 0"):
+        from_dict({"smoother": {"lag_s": -1.0}}, EstimatorConfig, source="fly.yaml")
