@@ -104,3 +104,16 @@ def test_detect_reports_missing_keypoints_as_nan_in_original_pixels(exported):
     found = conf > km.meta.cmap_threshold
     assert np.isnan(uv[~found]).all() and np.isfinite(uv[found]).all()
     assert (uv[found, 1] >= 127.5).all()  # bottom-half crop: detections map back into the bottom half
+
+
+def test_a_skeleton_free_model_exports_an_empty_paf(tmp_path):
+    import onnxruntime as ort
+
+    from train.export import ExportOptions, export_onnx
+    from train.model import resnet18_baseline_att
+
+    model = resnet18_baseline_att(3, 0, 8).eval()
+    info = export_onnx(model, torch.randn(1, 3, 64, 64), tmp_path / "m.onnx", ExportOptions())
+    assert info["max_abs_diff_cmap"] <= 1e-4
+    cmap, paf = ort.InferenceSession(str(tmp_path / "m.onnx")).run(None, {"input": np.zeros((2, 3, 64, 64), np.float32)})
+    assert cmap.shape == (2, 3, 16, 16) and paf.shape == (2, 0, 16, 16)
