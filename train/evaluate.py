@@ -164,7 +164,8 @@ def coco_keypoint_ap(coco_file: pathlib.Path, pred: Predictions, category_id: in
     return {"AP": float(s[0]), "AP50": float(s[1]), "AP75": float(s[2]), "AR": float(s[5]), "oks_sigma": oks_sigma}
 
 
-def plot_by_distance(rows: list[dict[str, float]], path: pathlib.Path, pck_px: float) -> pathlib.Path:
+def plot_by_distance(rows: list[dict[str, float]], path: pathlib.Path, pck_px: float,
+                     reference_size: tuple[int, int] = (912, 256)) -> pathlib.Path:
     """Pixel error and detection rate against object distance (paper Fig. 3D)."""
     import matplotlib
 
@@ -177,12 +178,14 @@ def plot_by_distance(rows: list[dict[str, float]], path: pathlib.Path, pck_px: f
     ax.plot(mid, [r["median_error_px"] for r in rows], "s--", label="median error")
     ax.axhline(pck_px, color="grey", lw=0.8, ls=":")
     ax.set_xlabel("object distance [m]")
-    ax.set_ylabel("keypoint error [px @ 912x256]")
+    ax.set_ylabel(f"keypoint error [px @ {reference_size[0]}x{reference_size[1]}]")
     ax2 = ax.twinx()
     ax2.plot(mid, [r["detection_rate"] for r in rows], "^-", color="tab:green", label="detection rate")
     ax2.set_ylim(0, 1.05)
     ax2.set_ylabel("detection rate")
-    fig.legend(loc="upper left", fontsize=8)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -227,7 +230,7 @@ def evaluate(model: nn.Module, split: KeypointSplit, coco_file: pathlib.Path | N
             write_json(tmp / "eval.json", {**metrics, "by_distance": rows})
             _write_csv(tmp / "by_distance.csv", rows)
             if rows:
-                plot_by_distance(rows, tmp / "error_vs_distance.png", cfg.pck_px)
+                plot_by_distance(rows, tmp / "error_vs_distance.png", cfg.pck_px, cfg.reference_size)
             write_json(tmp / "predictions.json", {
                 "image_ids": pred.image_ids, "uv_pred_px": np.where(np.isfinite(pred.uv_pred_px), pred.uv_pred_px, None),
                 "confidence": pred.confidence.round(4)})
