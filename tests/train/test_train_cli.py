@@ -35,6 +35,9 @@ def test_bad_input_exits_2_with_one_line(cli, blob_dataset, tmp_path):
     assert code == 2 and "no checkpoint to resume from" in err
     code, _, err = cli("train", "fit", blob_dataset, "--out", tmp_path / "r", "--set", "model.bogus=1")
     assert code == 2 and "unknown field 'model.bogus'" in err
+    (tmp_path / "train.yaml").write_text("model:\n  input_size: [456]\n")
+    code, _, err = cli("train", "fit", blob_dataset, "--out", tmp_path / "r", "--config", tmp_path / "train.yaml")
+    assert code == 2 and "train.yaml" in err and "model.input_size" in err
     code, _, err = cli("train", "export", tmp_path, "--format", "onnx")
     assert code == 2 and "no checkpoint found" in err
     code, _, err = cli("train", "info", "--paf", "3")
