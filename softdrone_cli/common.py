@@ -49,6 +49,7 @@ def existing_path(path: pathlib.Path, what: str = "input") -> pathlib.Path:
 
 
 def print_outputs(title: str, paths: dict[str, pathlib.Path | str]) -> None:
-    console.print(f"[bold]{title}[/bold]")
+    console.print(f"[bold]{title}[/bold]", soft_wrap=True, highlight=False)
     for k, v in paths.items():
-        console.print(f"  {k}: {v}")
+        # never wrap: paths are copied from here
+        console.print(f"  {k}: {v}", soft_wrap=True, highlight=False, markup=False)

@@ -21,6 +21,17 @@ import yaml
 from .errors import OutputExistsError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _normal_mode(path: pathlib.Path, is_dir: bool) -> None:
+    """mkdtemp/mkstemp create 0700/0600; give results the permissions of a normal mkdir/open."""
+    os.chmod(path, (0o777 if is_dir else 0o666) & ~_umask())
+
+
 def check_output(path: str | pathlib.Path, overwrite: bool) -> pathlib.Path:
     """Refuse an existing output without ``overwrite`` (one clear line)."""
     p = pathlib.Path(path)
@@ -35,6 +46,7 @@ def atomic_output_dir(path: str | pathlib.Path, overwrite: bool = False) -> Iter
     final = check_output(path, overwrite)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-", dir=final.parent))
+    _normal_mode(tmp, is_dir=True)
     try:
         yield tmp
     except BaseException:
@@ -58,6 +70,7 @@ def atomic_write_bytes(path: str | pathlib.Path, data: bytes, overwrite: bool = 
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        _normal_mode(pathlib.Path(tmp), is_dir=False)
         os.replace(tmp, p)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

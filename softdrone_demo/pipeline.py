@@ -80,44 +80,46 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
     if out.exists():
         _remove_old_demo(out)
     out.mkdir(parents=True)
-    tmp = out
-    final = lambda p: pathlib.Path(p)  # noqa: E731
     ctx: dict[str, Any] = {}
 
     def synth():
-        r = run_synth(tmp / "scene", object_name=DEMO_OBJECT, frames=frames, seed=seed, fmt="ros1",
+        r = run_synth(out / "scene", object_name=DEMO_OBJECT, frames=frames, seed=seed, fmt="ros1",
                       size=size, compressed=True, occluder=False)
         ctx["synth"] = r
-        return {"bag": final(r.bag), "ground truth": final(r.sidecar)}, [f"{frames} frames at {size[0]}x{size[1]}"]
+        return {"bag": pathlib.Path(r.bag), "ground truth": pathlib.Path(r.sidecar)}, [f"{frames} frames at {size[0]}x{size[1]}"]
 
     def label():
         picked = _spread(frames, LABELLED_FRAMES)
         doc = labels_from_sidecar(ctx["synth"].sidecar, picked, click_noise_px=1.0, seed=seed)
-        p = tmp / "labels.json"
+        p = out / "labels.json"
         write_json(p, doc)
         ctx["labels"] = p
-        return {"labels": final(p)}, [f"simulated clicks (+-1 px) in frames {picked} (stand-in for `annotate label`)"]
+        return {"labels": pathlib.Path(p)}, [f"simulated clicks (+-1 px) in frames {picked} (stand-in for `annotate label`)"]
 
     def annotate():
         from annotate.pipeline import run_annotate
 
-        r = run_annotate([ctx["synth"].bag], DEMO_OBJECT, ctx["labels"], tmp / "dataset", jobs=2)
-        ctx["dataset"] = r.dataset_dir if hasattr(r, "dataset_dir") else tmp / "dataset"
-        summ = getattr(r, "summary", {}) or {}
-        notes = [f"{k}: {v}" for k, v in summ.items() if isinstance(v, (int, float, str))][:8]
-        return {"dataset": final(ctx["dataset"])}, notes
+        r = run_annotate([ctx["synth"].bag], DEMO_OBJECT, ctx["labels"], out / "dataset", jobs=2)
+        ctx["dataset"] = r.dataset
+        notes = _annotate_notes(r.summary)
+        err = annotation_error_px(r.dataset, ctx["synth"].sidecar)
+        if err:
+            notes.append(f"exported keypoints vs the renderer's ground truth: median {err['median_px']:.2f} px, "
+                         f"p95 {err['p95_px']:.2f} px over {err['n']} keypoints")
+            ctx["annotation_error"] = err
+        return {"dataset": pathlib.Path(ctx["dataset"])}, notes
 
     def train():
         from train.api import run_eval, run_export, run_fit
 
-        fit = run_fit(ctx["dataset"], tmp / "train", epochs=40, input_size=(224, 128), upsample_channels=64,
+        fit = run_fit(ctx["dataset"], out / "train", epochs=40, input_size=(224, 128), upsample_channels=64,
                       batch_size=8, max_minutes=train_minutes, seed=seed, workers=0, progress=False)
-        exp = run_export(tmp / "train", tmp / "model", formats=("onnx",))
-        ev = run_eval(tmp / "train", ctx["dataset"], progress=False)
+        exp = run_export(out / "train", out / "model", formats=("onnx",))
+        ev = run_eval(out / "train", ctx["dataset"], progress=False)
         ctx["model"] = exp.metadata_json
         ctx["eval"] = ev
         notes = [f"{k}: {v}" for k, v in _metrics(ev).items()]
-        return {"run": final(tmp / "train"), "model": final(exp.metadata_json)}, notes
+        return {"run": pathlib.Path(out / "train"), "model": pathlib.Path(exp.metadata_json)}, notes
 
     def fly():
         from fly.campaign import run_sim
@@ -130,17 +132,17 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
                 "train longer (softdrone train fit) and pass --model to fly sim")
         r = run_sim(object_name=DEMO_OBJECT, speed=DEMO_SPEED_M_S, mode="vision",
                     keypoints="model" if use_model else "oracle",
-                    model=ctx["model"] if use_model else None, seed=seed, out=tmp / "flight")
+                    model=ctx["model"] if use_model else None, seed=seed, out=out / "flight")
         ctx["flight"] = r
         outcome = "success" if r.success else f"failure: {r.reason}"
         ctx["outcome"] = outcome
-        return {"flight log": final(r.log_dir)}, [note, f"outcome: {outcome}"]
+        return {"flight log": pathlib.Path(r.log_dir)}, [note, f"outcome: {outcome}"]
 
     def analyze():
         from analyze.report import run_report
 
-        r = run_report([ctx["flight"].log_dir], tmp / "report")
-        outs = {"report": final(r.md_path), "summary": final(r.json_path)}
+        r = run_report([ctx["flight"].log_dir], out / "report")
+        outs = {"report": pathlib.Path(r.md_path), "summary": pathlib.Path(r.json_path)}
         return outs, [f"{len(r.plots)} plots"]
 
     for name, fn in (("render a sample scene", synth), ("label 3 frames", label),
@@ -149,8 +151,10 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
         step(name, fn)
 
     summary = {"schema": "softdrone.demo/1", "seed": seed, "outcome": ctx.get("outcome"),
+               "annotation_error_vs_truth": ctx.get("annotation_error"),
+               "detector_metrics": _metrics(ctx["eval"]) if "eval" in ctx else None,
                "steps": [s.__dict__ for s in steps]}
-    write_json(tmp / "summary.json", summary)
+    write_json(out / "summary.json", summary)
     return DemoResult(out, steps, ctx.get("outcome", "unknown"), out / "summary.json")
 
 
@@ -160,6 +164,42 @@ def _remove_old_demo(out: pathlib.Path) -> None:
         shutil.rmtree(out)
         return
     raise InputError(f"{out} exists and is not an earlier demo output; refusing to replace it (choose another --out)")
+
+
+def _annotate_notes(s: dict) -> list[str]:
+    """The annotate summary in one line."""
+    exported = s.get("exported", {})
+    board = s.get("board_reprojection_px", {})
+    return [f"{s.get('frames_read')} frames read, board found in {s.get('board_found')}, "
+            f"{exported.get('total', exported)} exported (train {exported.get('train', '?')}, val {exported.get('val', '?')}), "
+            f"board reprojection median {board.get('median', float('nan')):.3f} px"]
+
+
+def annotation_error_px(dataset: pathlib.Path, sidecar: pathlib.Path) -> dict | None:
+    """Exported keypoints against the rendered ground truth (the demo can check what a real bag cannot)."""
+    from annotate.synth import load_sidecar
+    import numpy as np
+
+    truth = {fr["index"]: fr for fr in load_sidecar(sidecar)["frames"]}
+    errs = []
+    for split in ("train", "val"):
+        f = pathlib.Path(dataset) / f"{split}.json"
+        if not f.exists():
+            continue
+        doc = json.loads(f.read_text())
+        images = {im["id"]: im for im in doc["images"]}
+        for ann in doc["annotations"]:
+            fr = truth.get(images[ann["image_id"]].get("frame_index"))
+            if fr is None:
+                continue
+            kp = np.array(ann["keypoints"], float).reshape(-1, 3)
+            for (u, v, vis), uv_true, vis_true in zip(kp, fr["keypoints_uv_px"], fr["visibility"]):
+                if vis == 2 and vis_true == 2 and uv_true is not None:
+                    errs.append(float(np.hypot(u - uv_true[0], v - uv_true[1])))
+    if not errs:
+        return None
+    e = np.array(errs)
+    return {"n": int(e.size), "median_px": float(np.median(e)), "p95_px": float(np.percentile(e, 95))}
 
 
 def _metrics(ev: Any) -> dict[str, float]:

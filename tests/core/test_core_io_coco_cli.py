@@ -109,3 +109,19 @@ def test_cli_bad_input_is_one_line_exit_2(cli):
 def test_cli_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "softdrone_cli.main", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "annotate" in r.stdout
+
+
+def test_atomic_outputs_get_normal_permissions(tmp_path):
+    import os
+    import stat
+
+    from softdrone_core.io import atomic_output_dir, atomic_write_text
+
+    mask = os.umask(0o022)
+    try:
+        with atomic_output_dir(tmp_path / "out") as d:
+            atomic_write_text(d / "a.txt", "x")
+        assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
+        assert stat.S_IMODE((tmp_path / "out" / "a.txt").stat().st_mode) == 0o644
+    finally:
+        os.umask(mask)

@@ -1,0 +1,46 @@
+"""`softdrone demo` end to end on a short sweep: every stage runs and its outputs are where it says."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from softdrone_demo.pipeline import _remove_old_demo, _spread
+from softdrone_core.errors import InputError
+
+
+@pytest.mark.slow
+def test_demo_runs_every_stage_and_reports_its_outputs(cli, tmp_path):
+    out = tmp_path / "demo"
+    code, stdout, err = cli("demo", "--out", str(out), "--frames", "30", "--train-minutes", "0.1")
+    assert code == 0, stdout + err
+    summary = json.loads((out / "summary.json").read_text())
+    assert [s["name"] for s in summary["steps"]] == [
+        "render a sample scene", "label 3 frames", "annotate (board poses -> COCO)", "train + export the detector",
+        "simulated grasp mission", "analyze the flight"]
+    for step in summary["steps"]:
+        for path in step["outputs"].values():
+            assert (tmp_path / path).exists() or __import__("pathlib").Path(path).exists(), path
+    assert summary["outcome"] == "success"
+    # the annotation, checked against the renderer's truth (issue 3 acceptance: median <= 1 px, p95 <= 2.5 px)
+    err_px = summary["annotation_error_vs_truth"]
+    assert err_px["median_px"] <= 1.0 and err_px["p95_px"] <= 2.5
+    assert "report.md" in stdout and "summary.json" in stdout
+    # an existing output is never replaced without --overwrite
+    code, stdout, err = cli("demo", "--out", str(out))
+    assert code == 2 and "--overwrite" in (stdout + err)
+
+
+def test_overwrite_never_deletes_a_folder_that_is_not_a_demo_output(tmp_path):
+    precious = tmp_path / "thesis"
+    precious.mkdir()
+    (precious / "chapter1.tex").write_text("...")
+    with pytest.raises(InputError, match="not an earlier demo output"):
+        _remove_old_demo(precious)
+    assert (precious / "chapter1.tex").exists()
+
+
+def test_labelled_frames_are_spread_over_the_sweep():
+    assert _spread(80, 3) == [20, 40, 59]
+    assert len(set(_spread(30, 3))) == 3
