@@ -48,12 +48,13 @@ def register(app: typer.Typer) -> None:
         without = [f.frame for f in session.frames if f.T_cam_board is None]
         console.print(f"labelling {len(session.frames)} frames of {bag.name}: "
                       f"{', '.join(str(f.frame) for f in session.frames)}"
-                      + (f" (no board in {', '.join(map(str, without))})" if without else ""))
+                      + (f" (no board in {', '.join(map(str, without))})" if without else ""), soft_wrap=True)
         srv = serve(session, port=port, open_browser=not no_browser,
                     on_ready=lambda url: console.print(f"open {url}\n(Save writes {out}; Done or Ctrl+C stops)",
                                                        soft_wrap=True))
         if srv.saves:
             s = srv.saves[-1]
-            console.print(f"labels: {s.path} ({s.clicks} clicks, {s.skipped} skipped, {s.frames} frames)")
+            console.print(f"labels: {s.path} ({s.clicks} clicks, {s.skipped} skipped, {s.frames} frames)",
+                          soft_wrap=True, highlight=False)
         else:
             console.print("nothing saved")
