@@ -11,8 +11,8 @@ from rich.console import Console
 
 from softdrone_core.errors import InputError
 
-console = Console()
-err_console = Console(stderr=True)
+console = Console(soft_wrap=True)  # never wrap: paths and outcomes are copied and parsed
+err_console = Console(stderr=True, soft_wrap=True)
 
 
 def parse_floats(text: str, n: int | None = None, what: str = "value") -> list[float]:
