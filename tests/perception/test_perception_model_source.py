@@ -1,5 +1,7 @@
 """The trained-model keypoint source: reads model.json + TorchScript, maps channels to the object's order."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -70,6 +72,19 @@ def test_model_source_needs_a_colour_image(model_dir):
     src = create_source("model", load_object("medkit"), path=model_dir[0], backend="torch")
     with pytest.raises(FlightInputError, match="colour image"):
         src.detect(CameraFrame(0.0, PinholeCamera(W, H, 300.0, 300.0, 159.5, 119.5)))
+
+
+def test_perceive_replays_a_bag_through_the_model(cli, model_dir, tmp_path):
+    from annotate.synth import run_synth
+
+    synth = run_synth(tmp_path / "synth", frames=4, size=(W, H), seed=4, clutter=1)
+    out = tmp_path / "perc"
+    code, stdout, err = cli("fly", "perceive", synth.bag, "--model", model_dir[0] / "model.json", "--backend", "torch",
+                            "--truth", synth.sidecar, "--out", out, "--overlay-every", "0", "--no-flight-log")
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["source"] == "model" and summary["frames"] == 4
+    assert (out / "errors.csv").exists() and not (out / "flight").exists()
 
 
 def test_model_for_another_object_is_refused(model_dir):
