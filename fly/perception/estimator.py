@@ -102,6 +102,12 @@ class TargetEstimator:
         self.last_record = rec
         return self.smoother.estimate(frame.stamp_s)
 
+    def reset(self) -> None:
+        """Forget the track (a new target or a new flight); the next measurement starts it again."""
+        self.smoother = TargetSmoother(self.config.smoother)
+        self.last_record = None
+        self.last_keypoints = None
+
     def predict(self, t_s: float) -> TargetEstimate | None:
         """The estimate extrapolated to ``t_s`` under constant body twist; None before the first measurement."""
         return self.smoother.estimate(t_s)

@@ -65,6 +65,8 @@ def test_prediction_extrapolates_the_motion():
     assert p.stamp_s == pytest.approx(3.2)
     assert np.linalg.norm(p.T_world_object.t - constant_velocity_target(3.2).t) < 0.03
     assert p.age_s == pytest.approx(3.2 - 89 / 30)
+    est.reset()
+    assert est.predict(3.2) is None
 
 
 def test_frames_without_keypoints_keep_the_last_estimate_and_age_it():
