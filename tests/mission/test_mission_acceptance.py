@@ -38,3 +38,15 @@ def test_campaign_runs_flights_in_parallel_processes(tmp_path):
     res = run_campaign(["medkit", "box"], [0.5], trials=1, mode="mocap", jobs=2, out=tmp_path / "c")
     assert res.flown_now == 2 and set(res.successes) == {("medkit", 0.5), ("box", 0.5)}
     assert all(n == 1 for _, n in res.successes.values())
+
+
+@pytest.mark.slow
+def test_vision_mission_on_rendered_images_succeeds(tmp_path):
+    from softdrone_core import flightlog as fl
+
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text("render_size: [212, 120]\nrendered_camera_rate_hz: 10.0\n")  # small frames: a fast test
+    res = run_sim("medkit", 1.0, "vision", keypoints="oracle", render=True, config=cfg, seed=0, out=tmp_path / "f")
+    assert res.success, res.reason
+    f = fl.read_flight(res.log_dir)
+    assert f.metadata["render"] is True and f.metadata["camera_frames"] > 20 and len(f.target_measurements) > 10
