@@ -41,7 +41,7 @@ class ObservationConfig:
     converge_radius_m: float = 1.25  # issue 7 / original code: estimate within 1.25 m of the prior
     converge_window_s: float = 1.0  # estimate steady over this window ... (ours)
     converge_tolerance_m: float = 0.03  # ... within this spread (ours)
-    min_measurements: int = 5  # accepted measurements before convergence can be declared (ours)
+    min_measurements: int = 5  # valid estimates in the window before convergence can be declared (ours)
 
 
 @dataclass(frozen=True)

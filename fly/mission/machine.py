@@ -233,14 +233,11 @@ class GraspMission:
         self._tick(sp, st)
         return st, sp
 
-    def _fly_move(self, move, until=None) -> VehicleState:
-        """Follow a :class:`~fly.mission.moves.Move` to its end (or until ``until(t, st)``)."""
+    def _fly_move(self, move) -> VehicleState:
+        """Follow a :class:`~fly.mission.moves.Move` to its end."""
         while True:
             st, _ = self._step(lambda t, _st: move.sample(t))
-            t = self.vehicle.now()
-            if until is not None and until(t, st):
-                return st
-            if t >= move.t_end_s:
+            if self.vehicle.now() >= move.t_end_s:
                 return st
 
     def _set_gripper(self, name: str) -> None:
