@@ -146,3 +146,15 @@ def test_mission_flies_the_min_snap_planner_through_the_grasp_point():
     # closed one gripper latency before the planned grasp time (the kinematic vehicle tracks exactly)
     lead = m.cfg.approach.grasp_trigger_lead_s
     assert -lead - 1.5 * m.dt < res.t_close_s - res.t_grasp_planned_s < -lead + 1.5 * m.dt
+
+
+def test_moving_target_lost_mid_approach_aborts_after_the_prediction_horizon():
+    m0, _, _ = _mission(v_target=(0.15, 0.0, 0.0), track=True, speed=0.5)
+    t_plan = m0.run().t_plan_s
+    m, veh, grip = _mission(faults=Faults(target_hidden_from_s=t_plan + 0.2), v_target=(0.15, 0.0, 0.0), track=True,
+                            speed=0.5)
+    res = m.run()
+    assert res.phase == "execute" and res.reason.startswith("target lost during the approach: estimate stale")
+    t_abort = next(e[0] for e in res.events if e[1] == "abort")
+    assert t_abort - (t_plan + 0.2) == pytest.approx(m.cfg.safety.target_predict_limit_s, abs=3 * m.dt)
+    assert "closed" not in grip.history and res.landed
