@@ -38,7 +38,8 @@ class KinematicVehicle:
         return self.t
 
     def _truth(self):
-        return VehicleState(self.t, self.p, self.v, SE3.from_yaw(self.yaw).quat_wxyz(), armed=self.armed,
+        q = (np.cos(self.yaw / 2), 0.0, 0.0, np.sin(self.yaw / 2))  # (SE3's scipy conversions are slow)
+        return VehicleState(self.t, self.p, self.v, q, armed=self.armed,
                             in_air=self.in_air, landed=not self.in_air)
 
     def state(self):
