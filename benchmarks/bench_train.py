@@ -148,10 +148,12 @@ def bench_training(steps: int, device: str) -> None:
               f"{bs / c:7.2f} images per CPU s")
 
 
-def bench_learning(frames: int, minutes: float, workdir: pathlib.Path, render_size: tuple[int, int]) -> None:
+def bench_learning(frames: int, minutes: float, workdir: pathlib.Path, render_size: tuple[int, int],
+                   stdev: float) -> None:
     from train.api import run_eval, run_fit
 
-    print(f"\n[3] learning: med-kit, {frames} frames (every 5th in val), {minutes:g} min CPU at 456x128 / 64 ch")
+    print(f"\n[3] learning: med-kit, {frames} frames (every 5th in val), {minutes:g} min CPU at 456x128 / 64 ch, "
+          f"cmap stdev {stdev:g}")
     ds = workdir / "medkit_coco"
     if not (ds / "train.json").is_file():
         t = time.perf_counter()
@@ -172,7 +174,8 @@ def bench_learning(frames: int, minutes: float, workdir: pathlib.Path, render_si
         print(f"  dataset: {what}, {time.perf_counter() - t:.0f} s")
     run = workdir / "run_cpu"
     res = run_fit(ds, run, epochs=200, input_size=(456, 128), upsample_channels=64, batch_size=8, workers=0,
-                  max_minutes=minutes, overwrite=True, progress=False, overrides={"lr_steps": [150]})
+                  max_minutes=minutes, overwrite=True, progress=False,
+                  overrides={"lr_steps": [150], "targets.stdev": stdev})
     ev = run_eval(run, ds, None, progress=False)
     m = ev.metrics
     print(f"  {res.epochs_completed} epochs in {res.seconds / 60:.1f} min, {res.train_images_per_s:.1f} train images/s; "
@@ -193,18 +196,22 @@ def main() -> None:
     ap.add_argument("--learn", action="store_true", help="also run the (long) acceptance training")
     ap.add_argument("--frames", type=int, default=500)
     ap.add_argument("--minutes", type=float, default=20.0)
+    ap.add_argument("--stdev", type=float, default=0.075,
+                    help="cmap sigma / map height (trt_pose 0.025 is 0.8 cmap px at 456x128: too sharp to learn fast)")
+    ap.add_argument("--skip-timing", action="store_true", help="only the --learn part")
     ap.add_argument("--render-size", default="640x360", help="rendered frame WxH (bottom half -> 456x128 network input)")
     ap.add_argument("--workdir", type=pathlib.Path, default=None)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     print("machine:", machine())
-    bench_inference(args.repeats, args.threads)
-    bench_training(args.train_steps, "cpu")
-    if torch.cuda.is_available():
-        bench_training(max(args.train_steps, 10), "cuda")
+    if not args.skip_timing:
+        bench_inference(args.repeats, args.threads)
+        bench_training(args.train_steps, "cpu")
+        if torch.cuda.is_available():
+            bench_training(max(args.train_steps, 10), "cuda")
     if args.learn:
         wd = args.workdir or pathlib.Path(tempfile.mkdtemp(prefix="bench_train_"))
-        bench_learning(args.frames, args.minutes, wd, tuple(int(v) for v in args.render_size.split("x")))
+        bench_learning(args.frames, args.minutes, wd, tuple(int(v) for v in args.render_size.split("x")), args.stdev)
 
 
 if __name__ == "__main__":
