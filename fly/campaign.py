@@ -58,7 +58,8 @@ def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
 def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "vision", target: TargetMotion = "static",
             keypoints: KeypointKind = "oracle", model: str | pathlib.Path | None = None, seed: int = 0,
             out: str | pathlib.Path = "flight", overwrite: bool = False, render: bool | None = None,
-            config: str | pathlib.Path | None = None, faults: dict | None = None) -> MissionOutcome:
+            config: str | pathlib.Path | None = None, faults: dict | None = None,
+            paced: bool = False) -> MissionOutcome:
     """Fly one simulated grasp mission and write its flight log to ``out``.
 
     ``mode``: ``mocap`` (motion-capture vehicle and target estimates) or ``vision``
@@ -68,7 +69,8 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
     needs ``model``). ``render``: draw camera images (default: only for the
     model). ``config``: a YAML with ``mission:``/``sim:`` sections overriding
     the defaults. ``faults``: fault injection for tests (see
-    :class:`fly.sim_vehicle.SimFaults`).
+    :class:`fly.sim_vehicle.SimFaults`). ``paced``: keep to wall-clock time (default:
+    lockstep, as fast as the CPU allows).
     """
     from .mission.sim_flight import SimFlightSpec, fly_simulated
 
@@ -86,7 +88,8 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
     spec = SimFlightSpec(object_name=object_name, speed_m_s=float(speed), mode=mode, target=target,
                          keypoints=keypoints, model=pathlib.Path(model) if model else None, seed=int(seed),
                          render=(keypoints == "model") if render is None else bool(render),
-                         config=pathlib.Path(config) if config else None, faults=dict(faults or {}))
+                         config=pathlib.Path(config) if config else None, faults=dict(faults or {}),
+                         paced=bool(paced))
     return fly_simulated(spec, out, overwrite)
 
 

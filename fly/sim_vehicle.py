@@ -93,13 +93,11 @@ class SimVehicle:
                 while self._events and self._events[0][0] <= w.t_s + 1e-12:
                     heapq.heappop(self._events)[2]()
                 n = int(round((min(t_end, self._events[0][0] if self._events else t_end) - w.t_s) / step))
-                w.advance(max(1, n) * step)
+                w.advance(max(1, n) * step, paced=self.paced)
             else:
-                w.advance(t_end - w.t_s)
+                w.advance(t_end - w.t_s, paced=self.paced)
         while self._events and self._events[0][0] <= w.t_s + 1e-12:
             heapq.heappop(self._events)[2]()
-        if self.paced:
-            w._pace()
 
     # ---- state ----------------------------------------------------------
     def state(self) -> VehicleState:

@@ -22,6 +22,7 @@ def register(app: typer.Typer) -> None:
         render: bool = typer.Option(None, "--render/--no-render", help="Render camera images (default: with --model)."),
         config: pathlib.Path = typer.Option(None, "--config", help="YAML with mission:/sim: overrides."),
         seed: int = typer.Option(0, "--seed", help="Random seed of the scene, noise and observation point."),
+        paced: bool = typer.Option(False, "--paced", help="Run at wall-clock pace (default: lockstep, faster)."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing flight folder."),
     ) -> None:
         """Fly one simulated grasp mission; prints `success` or `failure: <reason>` (exit 1 on failure).
@@ -32,7 +33,7 @@ def register(app: typer.Typer) -> None:
 
         kp = keypoints or ("model" if model is not None else "oracle")
         res = run_sim(object_name=object_name, speed=speed, mode=mode, target=target, keypoints=kp, model=model,
-                      seed=seed, out=out, overwrite=overwrite, render=render, config=config)
+                      seed=seed, out=out, overwrite=overwrite, render=render, config=config, paced=paced)
         console.print("success" if res.success else f"failure: {res.reason}", markup=False, highlight=False)
         print_outputs("flight log", {"folder": res.log_dir})
         if not res.success:

@@ -65,6 +65,7 @@ class SimFlightSpec:
     render: bool = False
     config: pathlib.Path | None = None
     faults: dict = field(default_factory=dict)
+    paced: bool = False  # keep the simulation at wall-clock pace (lockstep, as fast as possible, otherwise)
 
 
 def _load_file_config(path: pathlib.Path | None) -> SimFileConfig:
@@ -171,7 +172,7 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
     world = SimWorld(sim_cfg, r_world, p0, yaw0)
     target = make_target(spec.target, T_world_obj, rng=r_scene,
                          t_start_s=LINEAR_WALK_START_S if spec.target == "linear" else 0.0)
-    vehicle = SimVehicle(world, faults, target, control_rate_hz=mcfg.control_rate_hz)
+    vehicle = SimVehicle(world, faults, target, paced=spec.paced, control_rate_hz=mcfg.control_rate_hz)
     planner = MinSnapGraspPlanner(obj.grasp_axis, mcfg.grasp_offset_m)
     offset = planner.grasp_offset_m
     gripper = SimGripper(vehicle, load_gripper_states(), obj, target, offset, fc.gripper_close_latency_s, faults,
@@ -220,7 +221,8 @@ def _metadata(spec, fc, res: MissionResult, gripper: SimGripper, world: SimWorld
     g = gripper.result
     drone = load_drone()
     return {
-        "object": spec.object_name, "speed_m_s": spec.speed_m_s, "mode": spec.mode, "target": spec.target,
+        "object": spec.object_name, "object_dimensions_m": load_object(spec.object_name).dimensions_m,
+        "speed_m_s": spec.speed_m_s, "mode": spec.mode, "target": spec.target,
         "keypoints": spec.keypoints if spec.mode == "vision" else None,
         "model": str(spec.model) if spec.model else None, "seed": spec.seed, "render": spec.render,
         "outcome": "success" if success else "failure", "reason": reason,
