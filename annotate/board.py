@@ -36,6 +36,7 @@ from softdrone_core.transforms import SE3
 
 MAX_RMS_PX = 0.75          # issue 3: frames with a board reprojection RMS above this are rejected
 BORDER_MARGIN_PX = 4.0     # corners closer than this to the image edge -> partial board
+TRACK_SQUARE_PX = 14.0     # tracking detects on the previous board's region scaled to squares of this size
 
 
 @dataclass(frozen=True)
@@ -120,11 +121,11 @@ def _clahe(gray: np.ndarray) -> np.ndarray:
 
 
 def _detect_region(gray: np.ndarray, board: Board, roi: tuple[int, int, int, int], max_side_px: int,
-                   fallback: bool = True) -> tuple[np.ndarray | None, str]:
+                   fallback: bool = True, scale: float = 1.0) -> tuple[np.ndarray | None, str]:
     """Corners (N, 2) in full-image pixels found inside ``roi`` = (x0, y0, w, h), detector order."""
     x0, y0, w, h = roi
     img = gray[y0 : y0 + h, x0 : x0 + w]
-    scale = min(1.0, max_side_px / max(h, w))
+    scale = min(scale, max_side_px / max(h, w))
     small = cv2.resize(img, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA) if scale < 1 else img
     # classic detector first (fast when it works). No CALIB_CB_FAST_CHECK: it rejects clear boards
     # in cluttered, unevenly lit scenes (measured on the synth bags)
@@ -163,7 +164,10 @@ def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720,
     h, w = gray.shape
     c = None
     if hint_px is not None:
-        c, method = _detect_region(gray, board, _hint_roi(np.asarray(hint_px), board, w, h), max_side_px, fallback=False)
+        hint = np.asarray(hint_px, float)
+        # squares of ~TRACK_SQUARE_PX are plenty for the detector; cornerSubPix then works at full resolution
+        scale = min(1.0, TRACK_SQUARE_PX / max(_min_spacing(hint, board), 1.0))
+        c, method = _detect_region(gray, board, _hint_roi(hint, board, w, h), max_side_px, fallback=False, scale=scale)
         method = "track"
     if c is None:
         c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px)

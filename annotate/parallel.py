@@ -23,20 +23,31 @@ def _noop() -> None:
     return None
 
 
+def _init_worker() -> None:
+    import cv2
+
+    cv2.setNumThreads(1)   # one process per core already; OpenCV's own threads would oversubscribe
+
+
 @contextlib.contextmanager
 def worker_pool(jobs: int) -> Iterator[ProcessPoolExecutor | None]:
-    """A process pool for a whole run (None for ``jobs <= 1``), its workers started at once.
+    """A process pool for a whole run (None for ``jobs <= 1``); one pool serves every pass.
 
-    Workers are forked here, before any progress-bar or reader thread exists, so no
-    lock can be copied in a held state; one pool serves every pass of the run.
+    Workers come from a fork server that has imported the worker code once: they
+    start fast, and (unlike a plain fork of this process) inherit no threads or
+    held locks - OpenCV's thread pool in particular deadlocks in a forked child.
     """
     if jobs <= 1:
         yield None
         return
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    methods = mp.get_all_start_methods()
+    ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["annotate.frames", "annotate.calibrate"])
+    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker)
     try:
-        ex.submit(_noop).result()   # with fork, the first submit starts all workers
+        for f in [ex.submit(_noop) for _ in range(jobs)]:   # start the workers now, not inside a progress bar
+            f.result()
         yield ex
     finally:
         ex.shutdown(wait=True, cancel_futures=True)

@@ -67,7 +67,8 @@ class AnnotateSettings:
     depth_window_px: int = DEPTH_WINDOW_PX
     outlier_px: float = OUTLIER_PX
     cad_inlier_m: float = INLIER_M
-    batch_size: int = 4
+    batch_size: int = 16                    # consecutive frames per detection task: corners are tracked within it
+    export_batch_size: int = 8              # frames per export task (colour + depth in flight: 2 * jobs tasks)
     contact_sheet_frames: int = 12
     visibility: VisibilitySettings = field(default_factory=VisibilitySettings)
 
@@ -339,7 +340,7 @@ def _run(runs: list[_Bag], obj: ObjectModel, b: Board, s: AnnotateSettings, out:
 
             st = ExportStats()
             t_wall = time.perf_counter()
-            batches = (ExportBatch(ctx, bt) for bt in batched(items(), s.batch_size))
+            batches = (ExportBatch(ctx, bt) for bt in batched(items(), s.export_batch_size))
             for res, bst in ordered_map(export_batch, batches, pool, jobs):
                 st.merge(bst)
                 for image, ann in res:

@@ -163,6 +163,17 @@ class RawImage:
             return decode_compressed(self.data, self.encoding, self.topic)
         return decode_image(self.data, self.encoding, self.width, self.height, self.step, self.big_endian, self.topic)
 
+    def decode_depth_mm(self) -> np.ndarray:
+        """Depth as uint16 millimetres (0 invalid), without a round trip through metres for 16UC1 data."""
+        if self.msgtype == IMAGE and self.encoding.lower() in ("16uc1", "mono16"):
+            buf = np.frombuffer(np.asarray(self.data, dtype=np.uint8), dtype=np.uint8)
+            where = f" on topic '{self.topic}'"
+            mm = _rows(buf, self.height, self.step, self.width * 2, where).view(">u2" if self.big_endian else "<u2")
+            return mm.reshape(self.height, self.width).astype(np.uint16, copy=False)
+        if not self.is_depth:
+            raise BagReadError(f"topic '{self.topic}' holds colour images ({self.encoding}), not depth")
+        return depth_m_to_mm(self.decode())
+
 
 def encoding_is_depth(msgtype: str, encoding: str) -> bool:
     e = encoding.lower()

@@ -165,3 +165,19 @@ def test_wrong_topic_type_is_named(tmp_path):
     bag = bagutil.write_bag(tmp_path / "w.bag", [(INFO, br.CAMERA_INFO, T0, bagutil.camera_info_msg(ts, T0, load_camera(), True))])
     with pytest.raises(br.BagReadError, match=r"topic '/cam/color/camera_info' has type sensor_msgs/msg/CameraInfo"):
         list(br.iter_raw_images(bag, INFO))
+
+
+def test_depth_in_millimetres_skips_the_round_trip_through_metres():
+    mm = _depth_mm()
+    padded = np.zeros((24, 48), np.uint16)
+    padded[:, :40] = mm
+    raw = br.RawImage("/d", 0, 1, 1, br.IMAGE, "cam", "16UC1", 40, 24, 96, False, padded.view(np.uint8).reshape(-1))
+    assert raw.decode_depth_mm().dtype == np.uint16 and np.array_equal(raw.decode_depth_mm(), mm)
+    big = br.RawImage("/d", 0, 1, 1, br.IMAGE, "cam", "16UC1", 40, 24, 80, True, mm.byteswap().view(np.uint8).reshape(-1))
+    assert np.array_equal(big.decode_depth_mm(), mm)
+    m = mm.astype(np.float32) / 1000.0
+    f32 = br.RawImage("/d", 0, 1, 1, br.IMAGE, "cam", "32FC1", 40, 24, 160, False, m.view(np.uint8).reshape(-1))
+    assert np.array_equal(f32.decode_depth_mm(), mm)
+    colour = br.RawImage("/c", 0, 1, 1, br.IMAGE, "cam", "rgb8", 40, 24, 120, False, np.zeros(24 * 120, np.uint8))
+    with pytest.raises(br.BagReadError, match="colour images"):
+        colour.decode_depth_mm()

@@ -139,7 +139,7 @@ def test_interrupted_run_leaves_no_dataset(small, tmp_path, monkeypatch):
 
     monkeypatch.setattr(pipeline, "export_batch", boom)
     with pytest.raises(KeyboardInterrupt):
-        pipeline.run_annotate([scene.path], "medkit", lp, tmp_path / "ds", jobs=1, batch_size=1)
+        pipeline.run_annotate([scene.path], "medkit", lp, tmp_path / "ds", jobs=1, export_batch_size=1)
     assert list(tmp_path.iterdir()) == []
 
 
