@@ -108,7 +108,8 @@ class CampaignSpec:
     seed: int = 0
 
     def flights(self) -> list[tuple[str, float, int, str]]:
-        """(object, speed, seed, folder name) of every flight, in table order."""
+        """(object, speed, seed, folder name) of every flight, in table order. Trial k of every
+        object and speed uses seed + k: a paired design (the same scenes and noise draws)."""
         return [(o, s, self.seed + k, flight_name(o, s, k)) for o in self.objects for s in self.speeds_m_s
                 for k in range(self.trials)]
 
@@ -129,7 +130,8 @@ class CampaignResult:
 
 
 def flight_name(object_name: str, speed: float, trial: int) -> str:
-    return f"{object_name}_{speed:.2f}mps_trial{trial:02d}"
+    """Folder name of one flight (an object given as a YAML path is named by its file stem)."""
+    return f"{pathlib.Path(object_name).stem}_{speed:.2f}mps_trial{trial:02d}"
 
 
 def _worker_init() -> None:
