@@ -59,7 +59,7 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
             keypoints: KeypointKind = "oracle", model: str | pathlib.Path | None = None, seed: int = 0,
             out: str | pathlib.Path = "flight", overwrite: bool = False, render: bool | None = None,
             config: str | pathlib.Path | None = None, faults: dict | None = None,
-            paced: bool = False) -> MissionOutcome:
+            paced: bool = False, target_speed: float | None = None) -> MissionOutcome:
     """Fly one simulated grasp mission and write its flight log to ``out``.
 
     ``mode``: ``mocap`` (motion-capture vehicle and target estimates) or ``vision``
@@ -70,7 +70,9 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
     model). ``config``: a YAML with ``mission:``/``sim:`` sections overriding
     the defaults. ``faults``: fault injection for tests (see
     :class:`fly.sim_vehicle.SimFaults`). ``paced``: keep to wall-clock time (default:
-    lockstep, as fast as the CPU allows).
+    lockstep, as fast as the CPU allows). ``target_speed``: of the linear walker
+    (default 0.15 m/s; the paper also flew 0.3) or the turntable's tangential speed
+    (default 0.08 m/s).
     """
     from .mission.sim_flight import SimFlightSpec, fly_simulated
 
@@ -83,13 +85,15 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
         raise FlightInputError("keypoints 'model' needs --model (a model.json or run dir from `softdrone train export`)")
     if keypoints == "model" and mode != "vision":
         raise FlightInputError("keypoints 'model' is only used in vision mode")
+    if target_speed is not None and not (0.0 <= float(target_speed) <= 1.0):
+        raise FlightInputError(f"target speed: expected 0-1 m/s, got {target_speed}")
     out = pathlib.Path(out)
     check_output(out, overwrite)
     spec = SimFlightSpec(object_name=object_name, speed_m_s=float(speed), mode=mode, target=target,
                          keypoints=keypoints, model=pathlib.Path(model) if model else None, seed=int(seed),
                          render=(keypoints == "model") if render is None else bool(render),
                          config=pathlib.Path(config) if config else None, faults=dict(faults or {}),
-                         paced=bool(paced))
+                         paced=bool(paced), target_speed_m_s=None if target_speed is None else float(target_speed))
     return fly_simulated(spec, out, overwrite)
 
 

@@ -17,6 +17,7 @@ def register(app: typer.Typer) -> None:
         speed: float = typer.Option(0.5, "--speed", help="Grasp speed along the grasp axis (m/s)."),
         mode: str = typer.Option("vision", "--mode", help="vision (VIO + camera + perception) or mocap."),
         target: str = typer.Option("static", "--target", help="Target motion: static, linear or turntable."),
+        target_speed: float = typer.Option(None, "--target-speed", help="Linear walker / turntable speed (m/s)."),
         keypoints: str = typer.Option(None, "--keypoints", help="oracle or model (default: model with --model, else oracle)."),
         model: pathlib.Path = typer.Option(None, "--model", help="Exported keypoint model (model.json or its run dir)."),
         render: bool = typer.Option(None, "--render/--no-render", help="Render camera images (default: with --model)."),
@@ -33,7 +34,8 @@ def register(app: typer.Typer) -> None:
 
         kp = keypoints or ("model" if model is not None else "oracle")
         res = run_sim(object_name=object_name, speed=speed, mode=mode, target=target, keypoints=kp, model=model,
-                      seed=seed, out=out, overwrite=overwrite, render=render, config=config, paced=paced)
+                      seed=seed, out=out, overwrite=overwrite, render=render, config=config, paced=paced,
+                      target_speed=target_speed)
         console.print("success" if res.success else f"failure: {res.reason}", markup=False, highlight=False)
         print_outputs("flight log", {"folder": res.log_dir})
         if not res.success:

@@ -66,6 +66,7 @@ class SimFlightSpec:
     config: pathlib.Path | None = None
     faults: dict = field(default_factory=dict)
     paced: bool = False  # keep the simulation at wall-clock pace (lockstep, as fast as possible, otherwise)
+    target_speed_m_s: float | None = None  # linear walker / turntable tangential speed (None: the model's default)
 
 
 def _load_file_config(path: pathlib.Path | None) -> SimFileConfig:
@@ -170,7 +171,7 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
                       surfaces=tuple(fc.sim.surfaces) + surfaces)
     mcfg = fc.mission
     world = SimWorld(sim_cfg, r_world, p0, yaw0)
-    target = make_target(spec.target, T_world_obj, rng=r_scene,
+    target = make_target(spec.target, T_world_obj, speed_m_s=spec.target_speed_m_s, rng=r_scene,
                          t_start_s=LINEAR_WALK_START_S if spec.target == "linear" else 0.0)
     vehicle = SimVehicle(world, faults, target, paced=spec.paced, control_rate_hz=mcfg.control_rate_hz)
     planner = MinSnapGraspPlanner(obj.grasp_axis, mcfg.grasp_offset_m)
@@ -223,6 +224,7 @@ def _metadata(spec, fc, res: MissionResult, gripper: SimGripper, world: SimWorld
     return {
         "object": spec.object_name, "object_dimensions_m": load_object(spec.object_name).dimensions_m,
         "speed_m_s": spec.speed_m_s, "mode": spec.mode, "target": spec.target,
+        "target_speed_m_s": spec.target_speed_m_s,
         "keypoints": spec.keypoints if spec.mode == "vision" else None,
         "model": str(spec.model) if spec.model else None, "seed": spec.seed, "render": spec.render,
         "outcome": "success" if success else "failure", "reason": reason,
