@@ -59,7 +59,7 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
             keypoints: KeypointKind = "oracle", model: str | pathlib.Path | None = None, seed: int = 0,
             out: str | pathlib.Path = "flight", overwrite: bool = False, render: bool | None = None,
             config: str | pathlib.Path | None = None, faults: dict | None = None,
-            paced: bool = False, target_speed: float | None = None) -> MissionOutcome:
+            paced: bool = False, target_speed: float | None = None, render_threads: int = 0) -> MissionOutcome:
     """Fly one simulated grasp mission and write its flight log to ``out``.
 
     ``mode``: ``mocap`` (motion-capture vehicle and target estimates) or ``vision``
@@ -72,7 +72,8 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
     :class:`fly.sim_vehicle.SimFaults`). ``paced``: keep to wall-clock time (default:
     lockstep, as fast as the CPU allows). ``target_speed``: of the linear walker
     (default 0.15 m/s; the paper also flew 0.3) or the turntable's tangential speed
-    (default 0.08 m/s).
+    (default 0.08 m/s). ``render_threads``: Open3D ray-casting threads (0: all cores;
+    parallel campaigns use 1 per flight).
     """
     from .mission.sim_flight import SimFlightSpec, fly_simulated
 
@@ -93,7 +94,8 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
                          keypoints=keypoints, model=pathlib.Path(model) if model else None, seed=int(seed),
                          render=(keypoints == "model") if render is None else bool(render),
                          config=pathlib.Path(config) if config else None, faults=dict(faults or {}),
-                         paced=bool(paced), target_speed_m_s=None if target_speed is None else float(target_speed))
+                         paced=bool(paced), target_speed_m_s=None if target_speed is None else float(target_speed),
+                         render_threads=int(render_threads))
     return fly_simulated(spec, out, overwrite)
 
 
@@ -144,10 +146,11 @@ def _worker_init() -> None:
 
 
 def _fly_one(args: tuple) -> tuple[str, bool, str]:
-    spec_d, obj, speed, seed, path = args
+    spec_d, obj, speed, seed, path, threads = args
     try:
         res = run_sim(object_name=obj, speed=speed, mode=spec_d["mode"], target=spec_d["target"],
-                      keypoints=spec_d["keypoints"], model=spec_d["model"], seed=seed, out=path, overwrite=True)
+                      keypoints=spec_d["keypoints"], model=spec_d["model"], seed=seed, out=path, overwrite=True,
+                      render_threads=threads)
         return path, res.success, res.reason
     except Exception as exc:  # one broken flight must not stop the campaign; it is reported, not logged
         return path, False, f"error: {type(exc).__name__}: {exc}"
@@ -189,7 +192,7 @@ def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target
         if is_flight_dir(path):
             skipped += 1
         else:
-            todo.append((spec.as_dict(), obj, speed, s, str(path)))
+            todo.append((spec.as_dict(), obj, speed, s, str(path), 1 if jobs > 1 else 0))
     errors: dict[str, str] = {}
     if jobs == 1 or len(todo) <= 1:
         for args in track(todo, "flights", total=len(todo)):

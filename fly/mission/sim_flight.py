@@ -67,6 +67,7 @@ class SimFlightSpec:
     faults: dict = field(default_factory=dict)
     paced: bool = False  # keep the simulation at wall-clock pace (lockstep, as fast as possible, otherwise)
     target_speed_m_s: float | None = None  # linear walker / turntable tangential speed (None: the model's default)
+    render_threads: int = 0  # Open3D ray-casting threads (0: all cores)
 
 
 def _load_file_config(path: pathlib.Path | None) -> SimFileConfig:
@@ -114,10 +115,10 @@ def _rendered_scene(spec: SimFlightSpec, obj, rng: np.random.Generator):
     tb = scene.table
     surf = SurfaceConfig((float(tb.T_world_table.t[0]), float(tb.T_world_table.t[1])),
                          (tb.size_m[0] / 2.0, tb.size_m[1] / 2.0), tb.height_m)
-    return Renderer(scene), scene.T_world_object, (surf,)
+    return Renderer(scene, threads=spec.render_threads), scene.T_world_object, (surf,)
 
 
-def _simple_renderer(obj, T_world_obj, surfaces, seed: int):
+def _simple_renderer(obj, T_world_obj, surfaces, seed: int, threads: int = 0):
     from softdrone_core.render import Renderer, Scene, Table
 
     table = None
@@ -125,7 +126,7 @@ def _simple_renderer(obj, T_world_obj, surfaces, seed: int):
         s = surfaces[0]
         table = Table(SE3(np.eye(3), (s.center_xy_m[0], s.center_xy_m[1], s.height_m)),
                       size_m=(2 * s.half_size_xy_m[0], 2 * s.half_size_xy_m[1]), height_m=s.height_m)
-    return Renderer(Scene(obj=obj, T_world_object=T_world_obj, table=table, ground=True, texture_seed=seed))
+    return Renderer(Scene(obj=obj, T_world_object=T_world_obj, table=table, ground=True, texture_seed=seed), threads=threads)
 
 
 def _tracker(spec: SimFlightSpec, obj, T_body_camera: SE3, rng: np.random.Generator):
@@ -164,7 +165,7 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
     else:
         T_world_obj, surfaces = _target_and_surfaces(spec, r_scene)
         if spec.render and spec.mode == "vision":
-            renderer = _simple_renderer(obj, T_world_obj, surfaces, spec.seed)
+            renderer = _simple_renderer(obj, T_world_obj, surfaces, spec.seed, spec.render_threads)
     p0, yaw0, prior = _start_and_prior(T_world_obj, r_scene)
     est_mode = "mocap" if spec.mode == "mocap" else "vio"
     sim_cfg = replace(fc.sim, estimate=replace(fc.sim.estimate, mode=est_mode),
