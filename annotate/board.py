@@ -15,10 +15,11 @@ prints it: board-frame square [0, s] x [0, s] white). Boards with ``cols + rows`
 are ambiguous under a half turn; their order falls back to "corner 0 nearest
 the image's top-left", which holds only while the camera stays roughly upright.
 
-Detection (robust to blur, noise and uneven lighting): the classic detector on
-a downscaled image first (fast), then the sector-based detector
-(``findChessboardCornersSB``) on a CLAHE-equalised image; corners are refined
-with ``cornerSubPix`` at full resolution. Boards that touch the image border
+Detection (robust to blur, noise and uneven lighting): near the previous
+frame's corners first (tracking), else the classic detector at full resolution,
+then the sector-based detector (``findChessboardCornersSB``) on a
+CLAHE-equalised, downscaled image; corners are refined with ``cornerSubPix`` at
+full resolution. Boards that touch the image border
 (partial) or whose PnP reprojection RMS exceeds the limit are rejected.
 """
 
@@ -121,7 +122,7 @@ def _clahe(gray: np.ndarray) -> np.ndarray:
 
 
 def _detect_region(gray: np.ndarray, board: Board, roi: tuple[int, int, int, int], max_side_px: int,
-                   fallback: bool = True, scale: float = 1.0) -> tuple[np.ndarray | None, str]:
+                   fallback: bool = True, scale: float = 1.0, classic: bool = True) -> tuple[np.ndarray | None, str]:
     """Corners (N, 2) in full-image pixels found inside ``roi`` = (x0, y0, w, h), detector order."""
     x0, y0, w, h = roi
     img = gray[y0 : y0 + h, x0 : x0 + w]
@@ -129,8 +130,10 @@ def _detect_region(gray: np.ndarray, board: Board, roi: tuple[int, int, int, int
     small = cv2.resize(img, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA) if scale < 1 else img
     # classic detector first (fast when it works). No CALIB_CB_FAST_CHECK: it rejects clear boards
     # in cluttered, unevenly lit scenes (measured on the synth bags)
-    ok, c = cv2.findChessboardCorners(small, board.pattern_size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
-    method = "fast"
+    ok, c, method = False, None, "fast"
+    if classic:
+        ok, c = cv2.findChessboardCorners(small, board.pattern_size,
+                                          flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
     if not ok and fallback:
         # sector-based detector: copes with blur, noise and uneven light (after CLAHE)
         ok, c = cv2.findChessboardCornersSB(_clahe(small), board.pattern_size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
@@ -153,12 +156,16 @@ def _hint_roi(hint_px: np.ndarray, board: Board, w: int, h: int) -> tuple[int, i
     return int(x0), int(y0), int(max(x1 - x0, 1)), int(max(y1 - y0, 1))
 
 
-def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720,
-                 hint_px: np.ndarray | None = None) -> tuple[np.ndarray | None, str]:
+def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720, hint_px: np.ndarray | None = None,
+                 thorough: bool = True) -> tuple[np.ndarray | None, str]:
     """Inner corners (N, 2) of a full board in canonical order, refined to sub-pixel, or (None, "").
 
     ``hint_px``: the corners of the previous frame; the board is then looked for
-    around them first (at up to full resolution), then in the whole image.
+    around them first. Otherwise the classic detector runs at full resolution
+    (a few ms when it succeeds, and it finds small, far boards), then the
+    sector-based one on a CLAHE-equalised image scaled to ``max_side_px``.
+    ``thorough=False`` (used while the board has been lost for a while) runs only
+    the classic detector on the scaled image, which fails several times faster.
     """
     gray = _to_gray(image)
     h, w = gray.shape
@@ -169,8 +176,12 @@ def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720,
         scale = min(1.0, TRACK_SQUARE_PX / max(_min_spacing(hint, board), 1.0))
         c, method = _detect_region(gray, board, _hint_roi(hint, board, w, h), max_side_px, fallback=False, scale=scale)
         method = "track"
-    if c is None:
-        c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px)
+    if c is None and thorough:
+        c, method = _detect_region(gray, board, (0, 0, w, h), max(h, w), fallback=False)
+        if c is None:
+            c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px, fallback=True, classic=False)
+    elif c is None:
+        c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px, fallback=False)
     if c is None:
         return None, ""
     # sub-pixel window: below half the smallest corner spacing so it never spans two corners
@@ -236,15 +247,15 @@ def board_pose_from_corners(corners_px: np.ndarray, board: Board, camera: Pinhol
 
 def find_board(image: np.ndarray, board: Board, camera: PinholeCamera, max_rms_px: float = MAX_RMS_PX,
                border_px: float = BORDER_MARGIN_PX, timings: dict[str, float] | None = None,
-               hint_px: np.ndarray | None = None) -> BoardResult:
+               hint_px: np.ndarray | None = None, thorough: bool = True) -> BoardResult:
     """Detect the board in an RGB or grey image and estimate its pose, or say why not.
 
-    ``timings`` (optional) accumulates seconds under "detect" and "pnp"; ``hint_px``
+    ``timings`` (optional) accumulates CPU seconds under "detect" and "pnp"; ``hint_px``
     (the previous frame's corners) makes tracking through a sequence fast.
     """
-    t0 = time.perf_counter()
-    corners, method = find_corners(image, board, hint_px=hint_px)
-    t1 = time.perf_counter()
+    t0 = time.process_time()
+    corners, method = find_corners(image, board, hint_px=hint_px, thorough=thorough)
+    t1 = time.process_time()
     if timings is not None:
         timings["detect"] = timings.get("detect", 0.0) + t1 - t0
     if corners is None:
@@ -255,7 +266,7 @@ def find_board(image: np.ndarray, board: Board, camera: PinholeCamera, max_rms_p
         return BoardResult(None, "partial")
     T, rms = board_pose_from_corners(corners, board, camera)
     if timings is not None:
-        timings["pnp"] = timings.get("pnp", 0.0) + time.perf_counter() - t1
+        timings["pnp"] = timings.get("pnp", 0.0) + time.process_time() - t1
     if not np.isfinite(rms) or rms > max_rms_px or T.t[2] <= 0:
         return BoardResult(None, "rms", rms)
     return BoardResult(BoardPose(T, corners, rms, method), "ok", rms)

@@ -24,8 +24,12 @@ from .keypoints3d import depth_at, project_keypoints
 from .visibility import VisibilitySettings, box_self_occluded, keypoint_visibility
 
 
+LOST_FULL_EVERY = 4   # a board lost for a while is searched thoroughly on every 4th frame (cheaply in between)
+
+
 def _add(t: dict[str, float], key: str, since: float) -> float:
-    now = time.perf_counter()
+    """Accumulate CPU seconds (process time: fair on a shared, loaded machine) under ``key``."""
+    now = time.process_time()
     t[key] = t.get(key, 0.0) + now - since
     return now
 
@@ -75,20 +79,23 @@ class FrameInfo:
 def detect_batch(batch: DetectBatch) -> tuple[list[FrameInfo], dict[str, float]]:
     t: dict[str, float] = {}
     out = []
-    hint, last_index = None, None
+    hint, last_index, lost = None, None, 0
     for it in batch.items:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         rgb = it.color.decode()
         _check_size(rgb, batch.camera, it.color)
         _add(t, "decode", t0)
         # consecutive frames of a batch: look near the previous corners first
         near = hint if last_index is not None and it.color.index - last_index <= 3 else None
-        res = find_board(rgb, batch.board, batch.camera, batch.max_rms_px, timings=t, hint_px=near)
+        # while the board stays lost, the full (slow) search runs on every LOST_FULL_EVERY-th frame only
+        thorough = lost % LOST_FULL_EVERY == 0
+        res = find_board(rgb, batch.board, batch.camera, batch.max_rms_px, timings=t, hint_px=near, thorough=thorough)
         hint = res.pose.corners_px if res.pose is not None else None
+        lost = 0 if res.reason != "not_found" else lost + 1
         last_index = it.color.index
         depths: dict[str, float | None] = {}
         if it.clicks:
-            t1 = time.perf_counter()
+            t1 = time.process_time()
             dep = it.depth.decode() if it.depth is not None else None
             if dep is not None:
                 _check_size(dep, batch.camera, it.depth)
@@ -182,7 +189,7 @@ def export_batch(batch: ExportBatch) -> tuple[list[tuple[dict, dict]], ExportSta
     T_bo = SE3.from_matrix(ctx.T_board_object) if ctx.T_board_object is not None else None
     results = []
     for it in batch.items:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         rgb = it.color.decode()
         _check_size(rgb, ctx.camera, it.color)
         mm = it.depth.decode_depth_mm() if it.depth is not None else None

@@ -24,6 +24,7 @@ import bisect
 import pathlib
 import time
 from dataclasses import dataclass, field, replace
+from typing import Iterable, Iterator
 
 import numpy as np
 
@@ -67,7 +68,7 @@ class AnnotateSettings:
     depth_window_px: int = DEPTH_WINDOW_PX
     outlier_px: float = OUTLIER_PX
     cad_inlier_m: float = INLIER_M
-    batch_size: int = 16                    # consecutive frames per detection task: corners are tracked within it
+    batch_size: int = 8                     # consecutive frames per detection task: corners are tracked within it
     export_batch_size: int = 8              # frames per export task (colour + depth in flight: 2 * jobs tasks)
     contact_sheet_frames: int = 12
     visibility: VisibilitySettings = field(default_factory=VisibilitySettings)
@@ -186,6 +187,20 @@ class _LabelIndex:
         return [(i, f) for i, f in enumerate(labels.frames) if i not in self.matched]
 
 
+def _timed(it: Iterable, timings: dict[str, float], key: str = "read") -> Iterator:
+    """Yield from ``it``, adding the CPU time spent producing each item (bag reading) under ``key``."""
+    it = iter(it)
+    while True:
+        t0 = time.process_time()
+        try:
+            x = next(it)
+        except StopIteration:
+            timings[key] = timings.get(key, 0.0) + time.process_time() - t0
+            return
+        timings[key] = timings.get(key, 0.0) + time.process_time() - t0
+        yield x
+
+
 def _frame_name(f: LabelledFrame) -> str:
     return f"frame {f.frame}" + (f" (stamp_ns {f.stamp_ns})" if f.stamp_ns is not None else "")
 
@@ -197,8 +212,8 @@ def _detect_bag(bag: _Bag, board: Board, settings: AnnotateSettings, pool, jobs:
     idx = _LabelIndex(bag.labels, settings.label_stamp_tolerance_ns)
 
     def items():
-        for c, d in track(br.iter_synced(bag.path, bag.color_topic, bag.depth_topic, settings.sync_tolerance_ns),
-                          f"board poses {bag.name}"):
+        synced = br.iter_synced(bag.path, bag.color_topic, bag.depth_topic, settings.sync_tolerance_ns)
+        for c, d in track(_timed(synced, bag.timings), f"board poses {bag.name}"):
             bag.frames_read += 1
             bag.depth_paired += d is not None
             lab = idx.find(c.index, c.stamp_ns)
@@ -327,10 +342,12 @@ def _run(runs: list[_Bag], obj: ObjectModel, b: Board, s: AnnotateSettings, out:
             ordered = sorted(posed)
             val_from = ordered[int(np.floor(len(ordered) * (1 - s.val_fraction)))] if mode == "time" and ordered else None
 
-            def items(run=run, posed=posed, mode=mode, val_from=val_from):
+            st = ExportStats()
+
+            def items(run=run, posed=posed, mode=mode, val_from=val_from, st=st):
                 nonlocal next_id
-                for c, d in track(br.iter_synced(run.path, run.color_topic, run.depth_topic, s.sync_tolerance_ns),
-                                  f"export {run.name}"):
+                synced = br.iter_synced(run.path, run.color_topic, run.depth_topic, s.sync_tolerance_ns)
+                for c, d in track(_timed(synced, st.timings), f"export {run.name}"):
                     f = posed.get(c.index)
                     if f is None:
                         continue
@@ -338,7 +355,6 @@ def _run(runs: list[_Bag], obj: ObjectModel, b: Board, s: AnnotateSettings, out:
                     yield ExportItem(next_id, split, c, d, f.T_cam_board, f.rms_px)
                     next_id += 1
 
-            st = ExportStats()
             t_wall = time.perf_counter()
             batches = (ExportBatch(ctx, bt) for bt in batched(items(), s.export_batch_size))
             for res, bst in ordered_map(export_batch, batches, pool, jobs):

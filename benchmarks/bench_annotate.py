@@ -101,6 +101,12 @@ def main() -> None:
     print(f"bag: {bag} ({len(doc['frames'])} frames {cam.width}x{cam.height}, board fully in view in {len(ok)}), "
           f"labelled frames {pick}")
 
+    from annotate.parallel import worker_pool
+
+    t = time.perf_counter()
+    with worker_pool(args.jobs):
+        pass
+    print(f"worker pool start (fork server + imports, once per process): {time.perf_counter() - t:.2f} s")
     runs = {}
     for name, kw in [(f"jobs={args.jobs}", dict(jobs=args.jobs)), ("jobs=1", dict(jobs=1)),
                      (f"jobs={args.jobs} crop bottom-half 912x256", dict(jobs=args.jobs, crop="bottom-half"))]:
@@ -127,25 +133,27 @@ def main() -> None:
 
     # detection alone: ours (tracking, downscaled classic, SB fallback) vs plain full-resolution classic
     from annotate.board import Board, find_board
+    from annotate.frames import LOST_FULL_EVERY
 
     b = Board(doc["board"]["cols"], doc["board"]["rows"], doc["board"]["square_m"])
     imgs = [img for _, img in br.iter_images(bag, doc["topics"]["color"])]
-    t = time.perf_counter()
-    hint, found = None, 0
-    for img in imgs:
-        r = find_board(img, b, cam, hint_px=hint)
+    t = time.process_time()
+    hint, found, lost = None, 0, 0
+    for img in imgs:   # as the pipeline's workers do: track, and search a lost board thoroughly every few frames
+        r = find_board(img, b, cam, hint_px=hint, thorough=lost % LOST_FULL_EVERY == 0)
         hint = r.pose.corners_px if r.pose is not None else None
+        lost = 0 if r.pose is not None else lost + 1
         found += r.pose is not None
-    ours = time.perf_counter() - t
-    t = time.perf_counter()
+    ours = time.process_time() - t
+    t = time.process_time()
     found_base = 0
     for img in imgs:
         ok_, _ = cv2.findChessboardCorners(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY), b.pattern_size)
         found_base += bool(ok_)
-    base = time.perf_counter() - t
-    print(f"\nboard detection, one process: ours {len(imgs) / ours:.1f} frames/s (found {found}/{len(imgs)}) vs "
-          f"plain cv2.findChessboardCorners full-res {len(imgs) / base:.1f} frames/s (found {found_base}/{len(imgs)}): "
-          f"x{base / ours:.2f}")
+    base = time.process_time() - t
+    print(f"\nboard detection, one process (CPU time): ours (corners + sub-pixel + pose) {len(imgs) / ours:.1f} frames/s "
+          f"(found {found}/{len(imgs)}) vs plain cv2.findChessboardCorners full-res (corners only) "
+          f"{len(imgs) / base:.1f} frames/s (found {found_base}/{len(imgs)}): x{base / ours:.2f}")
 
 
 if __name__ == "__main__":
