@@ -91,8 +91,18 @@ class SE3:
 
     @staticmethod
     def from_quat_wxyz(q_wxyz: Any, t: Any = (0.0, 0.0, 0.0)) -> "SE3":
-        w, x, y, z = np.asarray(q_wxyz, dtype=float)
-        return SE3(Rotation.from_quat([x, y, z, w]).as_matrix(), t)
+        # closed form, not scipy: this runs in the control loop (scipy costs ~0.3 ms per call)
+        w, x, y, z = (float(c) for c in np.asarray(q_wxyz, dtype=float).reshape(4))
+        n = w * w + x * x + y * y + z * z
+        if not (n > 0.0 and np.isfinite(n)):
+            raise ValueError(f"quaternion must be finite and non-zero, got {[w, x, y, z]}")
+        s = 2.0 / n
+        R = np.array([
+            [1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+            [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
+            [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)],
+        ])
+        return SE3(R, t)
 
     @staticmethod
     def from_rotvec(rotvec: Any, t: Any = (0.0, 0.0, 0.0)) -> "SE3":
@@ -105,7 +115,8 @@ class SE3:
 
     @staticmethod
     def from_yaw(yaw_rad: float, t: Any = (0.0, 0.0, 0.0)) -> "SE3":
-        return SE3.from_rpy(0.0, 0.0, yaw_rad, t)
+        c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+        return SE3(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), t)
 
     @staticmethod
     def exp(xi: Any) -> "SE3":
@@ -126,8 +137,22 @@ class SE3:
         return T
 
     def quat_wxyz(self) -> np.ndarray:
-        x, y, z, w = Rotation.from_matrix(self.R).as_quat()
-        q = np.array([w, x, y, z])
+        """Unit quaternion (w, x, y, z) with w >= 0 (Shepperd's method: stable for every rotation)."""
+        R = self.R
+        tr = R[0, 0] + R[1, 1] + R[2, 2]
+        if tr > 0.0:
+            s = 2.0 * np.sqrt(tr + 1.0)
+            q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s])
+        elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+            q = np.array([(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s])
+        elif R[1, 1] > R[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+            q = np.array([(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s])
+        else:
+            s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+            q = np.array([(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s])
+        q /= np.linalg.norm(q)
         return q if q[0] >= 0 else -q
 
     def rotvec(self) -> np.ndarray:

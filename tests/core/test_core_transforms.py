@@ -92,3 +92,20 @@ def test_bad_shapes_raise():
         SE3.from_matrix(np.eye(3))
     with pytest.raises(ValueError, match="shape"):
         SE3.identity() @ np.zeros((2, 2))
+
+
+def test_closed_form_quaternions_agree_with_scipy_everywhere(rng):
+    from scipy.spatial.transform import Rotation
+
+    from softdrone_core.transforms import SE3
+
+    rots = list(Rotation.random(200, random_state=1)) + [Rotation.from_rotvec(v) for v in (
+        [np.pi, 0, 0], [0, np.pi, 0], [0, 0, np.pi], [np.pi / np.sqrt(2), np.pi / np.sqrt(2), 0], [0, 0, 0])]
+    for r in rots:
+        T = SE3(r.as_matrix(), [1, 2, 3])
+        q = T.quat_wxyz()
+        x, y, z, w = r.as_quat()
+        ref = np.array([w, x, y, z]) * (1 if w >= 0 else -1)
+        assert np.allclose(q, ref, atol=1e-9) or (abs(ref[0]) < 1e-9 and np.allclose(q, -ref, atol=1e-9))
+        assert np.allclose(SE3.from_quat_wxyz(q).R, r.as_matrix(), atol=1e-12)
+    assert np.allclose(SE3.from_yaw(0.7).R, Rotation.from_euler("z", 0.7).as_matrix())
