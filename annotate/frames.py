@@ -8,12 +8,12 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
-from softdrone_core.bag_read import RawImage, depth_mm_to_m
+from softdrone_core.bag_read import IMAGE, RawImage, depth_mm_to_m
 from softdrone_core.camera import PinholeCamera, PixelMap
 from softdrone_core.coco import bbox_from_keypoints
 from softdrone_core.errors import AnnotateInputError
@@ -49,9 +49,19 @@ def _check_size(img: np.ndarray, camera: PinholeCamera, raw: RawImage) -> None:
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class DetectItem:
-    color: RawImage
+    color: RawImage                                       # for uncompressed images: metadata only (see gray)
     depth: RawImage | None = None                         # sent for labelled frames only
     clicks: dict[str, tuple[float, float]] | None = None  # labelled frames only
+    gray: np.ndarray | None = None                        # the grey image, when made by the reader
+
+
+def detect_item(color: RawImage, depth: RawImage | None = None, clicks: dict | None = None) -> DetectItem:
+    """What pass 1 sends to a worker: an uncompressed colour image goes as grey (a third of the bytes to
+    pickle through the pipe; detection needs no colour); a compressed one as its (small) compressed bytes."""
+    if color.msgtype == IMAGE:
+        gray = cv2.cvtColor(color.decode(), cv2.COLOR_RGB2GRAY)
+        return DetectItem(replace(color, data=np.zeros(0, np.uint8)), depth, clicks, gray)
+    return DetectItem(color, depth, clicks)
 
 
 @dataclass(frozen=True)
@@ -82,7 +92,7 @@ def detect_batch(batch: DetectBatch) -> tuple[list[FrameInfo], dict[str, float]]
     hint, last_index, lost = None, None, 0
     for it in batch.items:
         t0 = time.process_time()
-        rgb = it.color.decode()
+        rgb = it.gray if it.gray is not None else it.color.decode()
         _check_size(rgb, batch.camera, it.color)
         _add(t, "decode", t0)
         # consecutive frames of a batch: look near the previous corners first

@@ -40,7 +40,8 @@ from softdrone_core.transforms import SE3
 from .align import INLIER_M, align_cad
 from .board import MAX_RMS_PX, Board
 from .export import assign_splits, contact_sheet, write_coco
-from .frames import DetectBatch, DetectItem, ExportBatch, ExportContext, ExportItem, ExportStats, FrameInfo, detect_batch, export_batch
+from .frames import (DetectBatch, ExportBatch, ExportContext, ExportItem, ExportStats, FrameInfo, detect_batch,
+                     detect_item, export_batch)
 from .keypoints3d import DEPTH_WINDOW_PX, OUTLIER_PX, Click, keypoints_array, refine_keypoints
 from .labels import Labels, LabelledFrame, load_labels
 from .parallel import batched, ordered_map, worker_pool
@@ -217,11 +218,14 @@ def _detect_bag(bag: _Bag, board: Board, settings: AnnotateSettings, pool, jobs:
             bag.frames_read += 1
             bag.depth_paired += d is not None
             lab = idx.find(c.index, c.stamp_ns)
+            if lab is None and c.index % settings.every != 0:
+                continue
             if lab is not None:
                 bag.label_frame[c.index] = lab
-                yield DetectItem(c, d, dict(lab.keypoints))
-            elif c.index % settings.every == 0:
-                yield DetectItem(c)
+            t0 = time.process_time()   # grey conversion in the reader (see detect_item) counts as decoding
+            item = detect_item(c, d, dict(lab.keypoints)) if lab is not None else detect_item(c)
+            bag.timings["decode"] = bag.timings.get("decode", 0.0) + time.process_time() - t0
+            yield item
 
     batches = (DetectBatch(board, bag.camera, settings.max_rms_px, settings.depth_window_px, b)
                for b in batched(items(), settings.batch_size))

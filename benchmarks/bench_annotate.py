@@ -121,10 +121,19 @@ def main() -> None:
               f"(main-process CPU {time.process_time() - c0:.2f} s; board in {s['board_found']}, exported "
               f"{s['exported']['total']})")
         ts = s["timings_s"]
-        per = {k: 1000 * ts.get(k, 0.0) / n for k in ("decode", "detect", "pnp", "project", "write")}
-        print("  CPU ms/frame (all workers): " + ", ".join(f"{k} {v:.1f}" for k, v in per.items())
-              + f"; pass 1 wall {ts.get('pass1_wall', 0):.2f} s, pass 2 wall {ts.get('pass2_wall', 0):.2f} s, "
+        per = {k: 1000 * ts.get(k, 0.0) / n for k in ("read", "decode", "detect", "pnp", "project", "write")}
+        print("  CPU ms/frame: " + ", ".join(f"{k} {v:.1f}" for k, v in per.items())
+              + f" (read: bag reading in the main process, both passes; the rest summed over workers); "
+              f"pass 1 wall {ts.get('pass1_wall', 0):.2f} s, pass 2 wall {ts.get('pass2_wall', 0):.2f} s, "
               f"refine {ts.get('refine', 0):.3f} s")
+        main_cpu = time.process_time() - c0
+        worker_cpu = sum(ts.get(k, 0.0) for k in ("decode", "detect", "pnp", "project", "write"))
+        cpu_total = (main_cpu if kw["jobs"] > 1 else 0.0) + worker_cpu + (ts.get("read", 0.0) if kw["jobs"] <= 1 else 0.0)
+        if kw["jobs"] <= 1:
+            cpu_total = main_cpu
+        cores = min(max(kw["jobs"], 1), os.cpu_count() or 1)
+        print(f"  CPU-bound estimate (all CPU of the run spread over {cores} free core(s)): "
+              f"{n / (cpu_total / cores):.1f} frames/s ({1000 * cpu_total / n:.0f} ms CPU per frame)")
     par, one = runs[f"jobs={args.jobs}"][1], runs["jobs=1"][1]
     print(f"\nparallel speed-up jobs={args.jobs} vs jobs=1: x{one / par:.2f}")
     med, p95, terr = _accuracy(runs[f"jobs={args.jobs}"][0].dataset, doc)
