@@ -164,3 +164,15 @@ def test_labels_by_index_without_stamps_match_the_same_frames(scene, dataset, tm
     lp.write_text(json.dumps(doc))
     res = run_annotate([scene.path], "medkit", lp, tmp_path / "idx", jobs=1, write_depth=False)
     assert res.summary["keypoint_reprojection_rms_px"] == dataset.summary["keypoint_reprojection_rms_px"]
+
+
+@pytest.mark.parametrize("fmt, encoding", [("mcap", "jpeg"), ("sqlite3", "rgb8")])
+def test_ros2_bags_and_jpeg_colour_work_the_same(tmp_path, fmt, encoding):
+    scene = write_scene_bag(tmp_path / "r2", OBJ, n=4, fmt=fmt, encoding=encoding)
+    lp = tmp_path / "l.json"
+    lp.write_text(json.dumps(labels_doc(scene, OBJ, (0, 2, 3), noise_px=0.5, seed=2)))
+    res = run_annotate([scene.path], "medkit", lp, tmp_path / "ds", jobs=1, write_depth=False)
+    assert res.summary["board_found"] == 4 and res.summary["visibility_mode"] == "depth"
+    errs = [np.linalg.norm(s.uv_px[s.visibility > 0] - scene.uv_gt[s.image["frame_index"]][s.visibility > 0], axis=1)
+            for s in _samples(res.dataset)]
+    assert np.median(np.concatenate(errs)) < 1.5
