@@ -176,3 +176,18 @@ def test_ros2_bags_and_jpeg_colour_work_the_same(tmp_path, fmt, encoding):
     errs = [np.linalg.norm(s.uv_px[s.visibility > 0] - scene.uv_gt[s.image["frame_index"]][s.visibility > 0], axis=1)
             for s in _samples(res.dataset)]
     assert np.median(np.concatenate(errs)) < 1.5
+
+
+def test_a_click_off_the_consensus_is_flagged_in_the_summary_and_left_out(scene, tmp_path):
+    doc = labels_doc(scene, OBJ, (1, 3, 5, 9), noise_px=0.5, seed=4)
+    u, v = doc["frames"][1]["keypoints"]["top_front_left"]
+    doc["frames"][1]["keypoints"]["top_front_left"] = [u + 7.0, v - 5.0]   # a slip of the mouse
+    lp = tmp_path / "l.json"
+    lp.write_text(json.dumps(doc))
+    res = run_annotate([scene.path], "medkit", lp, tmp_path / "ds", jobs=1, write_depth=False)
+    flagged = res.summary["flagged_clicks"]
+    assert [(f["keypoint"], f["click"]) for f in flagged] == [("top_front_left", 1)] and flagged[0]["residual_px"] > 3
+    k = OBJ.index("top_front_left")
+    errs = [np.linalg.norm(s.uv_px[k] - scene.uv_gt[s.image["frame_index"], k]) for s in _samples(res.dataset)
+            if s.visibility[k] > 0]
+    assert np.median(errs) < 1.0
