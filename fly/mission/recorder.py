@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
+from ..perception.global_pose import ros_pose_covariance
 from softdrone_core.flightlog import FlightLogWriter, quat_wxyz_from_R
 from softdrone_core.transforms import SE3
 
@@ -55,9 +56,10 @@ class MissionRecorder:
         self._next_target_t = t_s + self._period - 1e-9
         T = est.T_world_object
         cov = est.covariance
-        # perception's covariance is rotation-first (gtsam); ROS pose covariance is [x y z rx ry rz]
+        # perception's covariance is rotation-first in the object's (right-perturbation) axes;
+        # ROS pose covariance is [x y z rx ry rz] in world axes
         if cov is not None and getattr(cov, "shape", None) == (6, 6):
-            cov = cov[[3, 4, 5, 0, 1, 2]][:, [3, 4, 5, 0, 1, 2]]
+            cov = ros_pose_covariance(T, cov)
         self.writer.target_estimate(t_s, T.t, quat_wxyz_from_R(T.R), est.v_world, est.omega_world, cov)
 
     def measurement(self, t_s: float, T_world_object: SE3, cov6_rot_first=None) -> None:
@@ -65,7 +67,7 @@ class MissionRecorder:
             return
         cov = cov6_rot_first
         if cov is not None and getattr(cov, "shape", None) == (6, 6):
-            cov = cov[[3, 4, 5, 0, 1, 2]][:, [3, 4, 5, 0, 1, 2]]
+            cov = ros_pose_covariance(T_world_object, cov)
         self.writer.target_measurement(t_s, T_world_object.t, quat_wxyz_from_R(T_world_object.R), cov)
 
     def gripper(self, t_s: float, state: str | None, winch_rad: tuple[float, float] | None) -> None:
