@@ -122,7 +122,8 @@ def _clahe(gray: np.ndarray) -> np.ndarray:
 
 
 def _detect_region(gray: np.ndarray, board: Board, roi: tuple[int, int, int, int], max_side_px: int,
-                   fallback: bool = True, scale: float = 1.0, classic: bool = True) -> tuple[np.ndarray | None, str]:
+                   fallback: bool = True, scale: float = 1.0, classic: bool = True,
+                   equalise: bool = True) -> tuple[np.ndarray | None, str]:
     """Corners (N, 2) in full-image pixels found inside ``roi`` = (x0, y0, w, h), detector order."""
     x0, y0, w, h = roi
     img = gray[y0 : y0 + h, x0 : x0 + w]
@@ -135,8 +136,9 @@ def _detect_region(gray: np.ndarray, board: Board, roi: tuple[int, int, int, int
         ok, c = cv2.findChessboardCorners(small, board.pattern_size,
                                           flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
     if not ok and fallback:
-        # sector-based detector: copes with blur, noise and uneven light (after CLAHE)
-        ok, c = cv2.findChessboardCornersSB(_clahe(small), board.pattern_size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
+        # sector-based detector: copes with blur and noise; CLAHE first for uneven light
+        ok, c = cv2.findChessboardCornersSB(_clahe(small) if equalise else small, board.pattern_size,
+                                            flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
         method = "sb"
     if not ok:
         return None, ""
@@ -178,8 +180,10 @@ def find_corners(image: np.ndarray, board: Board, max_side_px: int = 720, hint_p
         method = "track"
     if c is None and thorough:
         c, method = _detect_region(gray, board, (0, 0, w, h), max(h, w), fallback=False)
-        if c is None:
-            c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px, fallback=True, classic=False)
+        if c is None:   # motion blur: the sector-based detector on the plain image at full resolution ...
+            c, method = _detect_region(gray, board, (0, 0, w, h), max(h, w), classic=False, equalise=False)
+        if c is None:   # ... uneven light: on the equalised, downscaled image
+            c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px, classic=False)
     elif c is None:
         c, method = _detect_region(gray, board, (0, 0, w, h), max_side_px, fallback=False)
     if c is None:
