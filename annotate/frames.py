@@ -24,7 +24,7 @@ from .keypoints3d import depth_at, project_keypoints
 from .visibility import VisibilitySettings, box_self_occluded, keypoint_visibility
 
 
-LOST_FULL_EVERY = 4   # a board lost for a while is searched thoroughly on every 4th frame (cheaply in between)
+LOST_FULL_EVERY = 8   # a board lost for a while is searched thoroughly on every 8th frame (cheaply in between)
 
 
 def _add(t: dict[str, float], key: str, since: float) -> float:
