@@ -50,7 +50,7 @@ def draw_keypoints(img_rgb: np.ndarray, kps: list, skeleton: tuple[tuple[int, in
     """Keypoints on an RGB image: visible filled green, occluded hollow orange, skeleton grey."""
     out = img_rgb.copy()
     k = np.asarray(kps, float).reshape(-1, 3)
-    r = max(2, int(round(min(out.shape[:2]) / 120)))
+    r = max(3, int(round(min(out.shape[:2]) / 60)))   # still visible after the thumbnail resize
     for a, b in skeleton:
         if k[a, 2] > 0 and k[b, 2] > 0:
             cv2.line(out, tuple(np.round(k[a, :2]).astype(int)), tuple(np.round(k[b, :2]).astype(int)), (200, 200, 200), 1,
