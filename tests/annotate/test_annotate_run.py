@@ -61,7 +61,7 @@ def test_projected_keypoints_match_ground_truth_in_every_frame(scene, dataset):
 
 def test_summary_counts_frames_rejections_and_visibility(dataset):
     s = json.loads((dataset.dataset / "summary.json").read_text())
-    assert s == dataset.summary | {}  # written as returned
+    assert s == dataset.summary   # written as returned
     assert s["frames_read"] == 12 and s["board_found"] == 11 and s["rejected"]["not_found"] == 1
     assert s["labelled_frames"] == 3 and s["exported"]["total"] == 11
     assert s["visibility_mode"] == "depth" and s["visibility"]["1"] > 0 and s["visibility"]["2"] > 0
