@@ -129,7 +129,7 @@ class NoiseTexture:
 def filtered_checker(p: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Box-filtered checker in square units: p (N, 2), footprint w (N, 2) -> [0, 1] (1 = white).
 
-    Square (i, j) (floor of p) is white when i + j is odd; the integral of the
+    Square (i, j) (floor of p) is white when i + j is even (square (0, 0) is white); the integral of the
     square wave over the footprint gives exact sub-pixel edges (Quilez, 'filtering
     the checkerboard pattern').
     """

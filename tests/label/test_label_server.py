@@ -136,3 +136,13 @@ def test_auto_selection_spreads_over_distance_and_angle():
     assert any(50 <= p < 55 for p in picked) and any(55 <= p < 60 for p in picked) and any(p < 50 for p in picked)
     with pytest.raises(AnnotateInputError):
         select_spread_frames({}, 3)
+
+
+def test_saved_labels_load_with_the_annotate_run_reader(server, session):
+    from annotate.labels import load_labels
+
+    a, b = session.keypoint_names[:2]
+    status, _ = request(server, "POST", "/api/save", {"labels": {"5": {a: [10.0, 20.0], b: None}}})
+    assert status == 200
+    labels = load_labels(session.out_path, session.object_model)
+    assert labels.num_clicks == 1
