@@ -50,7 +50,7 @@ def register(app: typer.Typer) -> None:
         Without a real target, --target-source oracle --target-pose X,Y,Z,YAW places a virtual one that
         the oracle observes from the vehicle's reported pose through the camera model.
 
-        Example: softdrone fly mission --connect udpin:0.0.0.0:14540 --target-source oracle --target-pose 2,0,0,0 --arm --out flight1
+        Example: softdrone fly mission --connect udpin:0.0.0.0:14540 --target-source oracle --target-pose 2.5,0,0.75,0 --arm --out flight1
         """
         from fly.px4.mission import run_px4_mission
 
