@@ -40,6 +40,7 @@ def fit(
     input_size: Optional[str] = typer.Option(None, help="Network input WxH (paper: 912x256; CPU: e.g. 456x128)."),
     upsample_channels: Optional[int] = typer.Option(None, help="Head width (paper: 256; CPU: e.g. 64)."),
     pretrained: Optional[pathlib.Path] = typer.Option(None, help="torchvision resnet18 ImageNet state_dict (.pth)."),
+    stdev: Optional[float] = typer.Option(None, help="cmap sigma / map height (trt_pose 0.025; CPU runs: 0.075)."),
     device: Optional[str] = typer.Option(None, help="auto | cpu | cuda."),
     seed: Optional[int] = typer.Option(None, help="Random seed."),
     max_minutes: Optional[float] = typer.Option(None, help="Stop (after a validation and checkpoint) after this time."),
@@ -48,13 +49,13 @@ def fit(
 ) -> None:
     """Train the trt_pose-style ResNet-18 keypoint detector (multi-GPU: torchrun --nproc-per-node N -m softdrone_cli.main train fit ...).
 
-    Example: softdrone train fit data/medkit --out runs/medkit --input-size 456x128 --upsample-channels 64
+    Example: softdrone train fit data/medkit --out runs/medkit --input-size 456x128 --upsample-channels 64 --stdev 0.075
     """
     from train.api import run_fit
 
     res = run_fit(dataset, out, config_path=config, overrides=_parse_sets(sets), epochs=epochs, batch_size=batch_size,
                   workers=workers, input_size=parse_size(input_size, "--input-size") if input_size else None,
-                  upsample_channels=upsample_channels, pretrained=pretrained, device=device, seed=seed,
+                  upsample_channels=upsample_channels, pretrained=pretrained, stdev=stdev, device=device, seed=seed,
                   max_minutes=max_minutes, resume=resume, overwrite=overwrite)
     if int(os.environ.get("RANK", "0")) != 0:  # torchrun: rank 0 reports
         return

@@ -32,10 +32,11 @@ def resolve_config(config_path: str | pathlib.Path | None = None, overrides: dic
     """Config file (or defaults) + dotted ``overrides`` + keyword ``options`` (None = keep).
 
     Keyword options: epochs, batch_size, workers, seed, lr, device, threads,
-    input_size (w, h), upsample_channels, crop, pretrained, augment (bool), amp.
+    input_size (w, h), upsample_channels, crop, pretrained, augment (bool), amp, stdev (cmap sigma / map height).
     """
     field_of = {"input_size": "model.input_size", "upsample_channels": "model.upsample_channels",
-                "crop": "model.crop", "pretrained": "model.pretrained", "augment": "augment.enabled"}
+                "crop": "model.crop", "pretrained": "model.pretrained", "augment": "augment.enabled",
+                "stdev": "targets.stdev"}
     merged = dict(overrides or {})
     for k, v in options.items():
         if v is None:
@@ -50,12 +51,15 @@ def run_fit(dataset_dir: str | pathlib.Path, out: str | pathlib.Path, config: Tr
             epochs: int | None = None, input_size: tuple[int, int] | None = None, upsample_channels: int | None = None,
             batch_size: int | None = None, workers: int | None = None, max_minutes: float | None = None,
             seed: int | None = None, device: str | None = None, pretrained: str | pathlib.Path | None = None,
-            resume: bool = False, overwrite: bool = False, progress: bool = True) -> FitResult:
+            stdev: float | None = None, resume: bool = False, overwrite: bool = False,
+            progress: bool = True) -> FitResult:
     """Train the detector; ``resume=True`` continues ``out`` with its saved config (``epochs`` may be raised).
 
-    Example (the demo's ~1 minute CPU run)::
+    Example (a short CPU run; trt_pose's stdev 0.025 is a 0.8-pixel gaussian on the 32-row map of a
+    128-row input, which learns slowly from scratch: 0.075 left the all-zero plateau within 4 epochs)::
 
-        run_fit(ds, out, epochs=30, input_size=(228, 64), upsample_channels=32, batch_size=8, max_minutes=1)
+        run_fit(ds, out, epochs=40, input_size=(456, 128), upsample_channels=64, batch_size=8, workers=0,
+                max_minutes=20, stdev=0.075)
     """
     out = pathlib.Path(out)
     if resume:
@@ -76,7 +80,7 @@ def run_fit(dataset_dir: str | pathlib.Path, out: str | pathlib.Path, config: Tr
     else:
         cfg = resolve_config(config_path, overrides, epochs=epochs, input_size=input_size,
                              upsample_channels=upsample_channels, batch_size=batch_size, workers=workers, seed=seed,
-                             device=device, pretrained=pretrained)
+                             device=device, pretrained=pretrained, stdev=stdev)
     return fit(dataset_dir, out, cfg, resume=resume, overwrite=overwrite, max_minutes=max_minutes, progress=progress)
 
 

@@ -70,8 +70,9 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
         resolve_config(tmp_path / "t.yaml")
     with pytest.raises(InputError, match="epochs must be >= 1"):
         resolve_config(epochs=0)
-    cfg = resolve_config(overrides={"model.input_size": [456, 128]}, upsample_channels=64)
+    cfg = resolve_config(overrides={"model.input_size": [456, 128]}, upsample_channels=64, stdev=0.075)
     assert cfg.model.input_size == (456, 128) and cfg.model.upsample_channels == 64
+    assert cfg.targets.stdev == 0.075 and cfg.epochs == 75 and cfg.lr == 1e-3  # paper / trt_pose defaults kept
 
 
 def test_bad_dataset_leaves_no_run_dir(tmp_path):
