@@ -113,7 +113,8 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
         from train.api import run_eval, run_export, run_fit
 
         fit = run_fit(ctx["dataset"], out / "train", epochs=40, input_size=(224, 128), upsample_channels=64,
-                      batch_size=8, max_minutes=train_minutes, seed=seed, workers=0, progress=False)
+                      batch_size=8, max_minutes=train_minutes, seed=seed, workers=0, progress=False,
+                      stdev=0.075)  # wider peaks than trt_pose's 0.025: learns in minutes on a CPU (train issue notes)
         exp = run_export(out / "train", out / "model", formats=("onnx",))
         ev = run_eval(out / "train", ctx["dataset"], progress=False)
         ctx["model"] = exp.metadata_json

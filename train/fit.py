@@ -8,7 +8,8 @@ validation loss summed over all ranks; only rank 0 logs and writes the run dir::
     RUN/config.yaml       the resolved TrainConfig
     RUN/metrics.csv       epoch, lr, train_loss, val_loss, seconds, images_per_s (epoch 0: before training)
     RUN/loss.png          the loss curves
-    RUN/checkpoints/      last.pt (every epoch), best.pt (lowest val loss), epoch_NNN.pt (every N epochs)
+    RUN/checkpoints/      last.pt (every epoch, with optimizer state for --resume), best.pt (lowest val loss)
+                          and epoch_NNN.pt (every N epochs): weights only
 
 ``--resume`` restarts after the last completed epoch (at most one epoch lost).
 A time budget (``max_minutes``) ends training early, after a validation and a
@@ -375,10 +376,12 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
                      "epoch": epoch, "val_loss": v, "best_val_loss": min(best, v)}
             ck = out / CHECKPOINT_DIR
             save_checkpoint(ck / LAST, state)
+            # only last.pt carries the optimizer (for --resume): the others are a third of the size
+            weights = {k: val for k, val in state.items() if k not in ("optimizer", "scheduler", "scaler")}
             if v < best:
-                shutil.copyfile(ck / LAST, ck / BEST)
+                save_checkpoint(ck / BEST, weights)
             if epoch % cfg.checkpoint_every == 0:
-                shutil.copyfile(ck / LAST, ck / f"epoch_{epoch:03d}.pt")
+                save_checkpoint(ck / f"epoch_{epoch:03d}.pt", weights)
             _write_metrics(metrics_csv, rows)
             log.info("epoch %d/%d: train loss %.4g, val loss %.4g, val median %.1f px, detection rate %.2f, %.1f img/s",
                      epoch, cfg.epochs, rows[-1]["train_loss"], v, vm["val_median_px"], vm["val_detection_rate"],

@@ -27,6 +27,12 @@ def test_fit_writes_checkpoints_metrics_curve_and_resolved_config(tiny_run):
     assert "upsample_channels: 8" in (tiny_run / "config.yaml").read_text()
 
 
+def test_only_last_checkpoint_carries_the_optimizer_state(tiny_run):
+    assert "optimizer" in load_checkpoint(tiny_run, "last")[0]
+    best, _ = load_checkpoint(tiny_run, "best")
+    assert "optimizer" not in best and "model" in best and "config" in best
+
+
 def test_resume_continues_after_the_last_epoch(blob_dataset, tmp_path, tiny):
     run = tmp_path / "run"
     run_fit(blob_dataset, run, progress=False, **tiny)
