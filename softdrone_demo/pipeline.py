@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from softdrone_core.errors import InputError
+from softdrone_core.errors import InputError, SoftdroneError
 from softdrone_core.io import check_output, write_json
 
 log = logging.getLogger(__name__)
@@ -89,7 +89,7 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
         return {"bag": pathlib.Path(r.bag), "ground truth": pathlib.Path(r.sidecar)}, [f"{frames} frames at {size[0]}x{size[1]}"]
 
     def label():
-        picked = _spread(frames, LABELLED_FRAMES)
+        picked = pick_label_frames(ctx["synth"].sidecar, LABELLED_FRAMES)
         doc = labels_from_sidecar(ctx["synth"].sidecar, picked, click_noise_px=1.0, seed=seed)
         p = out / "labels.json"
         write_json(p, doc)
@@ -157,6 +157,35 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
                "steps": [s.__dict__ for s in steps]}
     write_json(out / "summary.json", summary)
     return DemoResult(out, steps, ctx.get("outcome", "unknown"), out / "summary.json")
+
+
+def pick_label_frames(sidecar: pathlib.Path, k: int, margin_px: float = 8.0) -> list[int]:
+    """``k`` frames spread over the sweep in which a user would click: the whole board in view (the
+    annotate stage needs its pose) and most keypoints visible. From the renderer's ground truth."""
+    import numpy as np
+
+    from annotate.synth import load_sidecar
+    from softdrone_core.camera import PinholeCamera
+    from softdrone_core.transforms import SE3
+
+    doc = load_sidecar(sidecar)
+    cam = PinholeCamera(**{k_: v for k_, v in doc["camera"].items()})
+    b = doc["board"]
+    j, i = np.mgrid[0:b["rows"], 0:b["cols"]]
+    corners_board = np.stack([i.ravel() * b["square_m"], j.ravel() * b["square_m"], np.zeros(i.size)], axis=1)
+    T_world_board = SE3.from_matrix(np.array(doc["T_world_board"]))
+    good = []
+    for fr in doc["frames"]:
+        T_cam_board = SE3.from_matrix(np.array(fr["T_world_cam"])).inverse() @ T_world_board
+        uv, front = cam.project(T_cam_board @ corners_board)
+        inside = (np.all(front) and np.all(uv[:, 0] > margin_px) and np.all(uv[:, 1] > margin_px)
+                  and np.all(uv[:, 0] < cam.width - margin_px) and np.all(uv[:, 1] < cam.height - margin_px))
+        if inside and sum(v == 2 for v in fr["visibility"]) >= 0.6 * len(fr["visibility"]):
+            good.append(fr["index"])
+    if len(good) < k:
+        raise SoftdroneError(f"only {len(good)} rendered frames show the whole board and the object; "
+                             "render more frames (--frames) or another --seed")
+    return [good[i] for i in _spread(len(good), k)]
 
 
 def _remove_old_demo(out: pathlib.Path) -> None:

@@ -17,6 +17,8 @@ always predicting each keypoint's mean network-frame position over the split
 
 from __future__ import annotations
 
+import warnings
+
 import contextlib
 import dataclasses
 import io
@@ -115,7 +117,9 @@ def keypoint_metrics(pred_ref: np.ndarray, gt_ref: np.ndarray, pck_px: float) ->
 
 def mean_keypoint_baseline(gt_ref: np.ndarray, pck_px: float) -> dict[str, float]:
     """Errors of predicting each keypoint's mean position over the split (a no-learning baseline)."""
-    mean = np.nanmean(gt_ref, axis=0) if np.isfinite(gt_ref).any() else np.full(gt_ref.shape[1:], np.nan)
+    with warnings.catch_warnings():  # a keypoint never visible in the split has no mean (NaN), which is right
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(gt_ref, axis=0) if np.isfinite(gt_ref).any() else np.full(gt_ref.shape[1:], np.nan)
     m = keypoint_metrics(np.broadcast_to(mean, gt_ref.shape), gt_ref, pck_px)
     return {"mean_error_px": m["mean_error_px"], "median_error_px": m["median_error_px"], "pck": m["pck"]}
 
