@@ -28,7 +28,10 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$VENV/bin/python" -m pip install -q --upgrade pip
 fi
 # pip's notes about this machine's local package mirrors are noise to a user: filter them out.
-pip_install() { "$VENV/bin/python" -m pip install -q --disable-pip-version-check "$@" 2> >(grep -v -e 'is ignored: it is neither' >&2); }
+# setuptools' editable-install banner (about same-named folders) is noise too: pytest is configured for it.
+pip_install() { "$VENV/bin/python" -m pip install -q --disable-pip-version-check "$@" 2>&1 >/dev/null \
+  | awk '/BuildBackendWarning|^ *!!|\*\*\*\*\*\*\*\*\*\*|Please be careful|name as your package|with strategy, WheelFile|^ *$/ {next} /is ignored: it is neither/ {next} {print}' >&2
+  return "${PIPESTATUS[0]}"; }
 PIP=(pip_install)
 
 # torch: take the CPU build when no torch is present (an unpinned torch resolves to a multi-GB CUDA build).
