@@ -87,8 +87,15 @@ def test_invalid_bodies_are_rejected_with_a_reason(server, session, body, needle
 
 
 def test_oversized_and_non_json_bodies_are_rejected(server):
-    status, _ = request(server, "POST", "/api/save", b"x" * (2 << 20))
-    assert status == 413
+    # announce a 2 MiB body and send a few bytes: the server must refuse on the header, before reading
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)
+    conn.putrequest("POST", "/api/save")
+    conn.putheader("X-Softdrone-Token", server.token)
+    conn.putheader("Content-Type", "application/json")
+    conn.putheader("Content-Length", str(2 << 20))
+    conn.endheaders(b"{}")
+    assert conn.getresponse().status == 413
+    conn.close()
     status, _ = request(server, "POST", "/api/save", b"{not json")
     assert status == 400
     status, _ = request(server, "POST", "/api/save", b"{}", headers={"Content-Type": "text/plain"})
