@@ -86,7 +86,9 @@ def test_pilot_mode_switch_hands_control_back_without_commanding_a_landing(link,
     threading.Thread(target=pilot, daemon=True).start()
     res = run_px4_mission(f"udpin:127.0.0.1:{make_vehicle.port}", target_pose=TARGET, allow_arm=True,
                           out=tmp_path / "f", say=_silent)
-    assert not res.success and "left OFFBOARD" in res.reason
+    # PX4 reports its mode in the 1 Hz HEARTBEAT: the mission notices the switch from that, or first from the
+    # tracking error of a vehicle that no longer follows it; either way it stops commanding
+    assert not res.success and ("left OFFBOARD" in res.reason or "tracking error" in res.reason), res.reason
     assert sim.mode == "POSCTL" and sim.armed and sim.world.in_air  # the pilot flies it, no AUTO.LAND from us
     assert not any("AUTO.LAND" in e for _, e in sim.events)
 
