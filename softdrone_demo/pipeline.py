@@ -119,7 +119,9 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
         ev = run_eval(out / "train", ctx["dataset"], progress=False)
         ctx["model"] = exp.metadata_json
         ctx["eval"] = ev
-        notes = [f"{k}: {v}" for k, v in _metrics(ev).items()]
+        notes = [f"{fit.epochs_completed} epochs at {fit.train_images_per_s:.1f} images/s"
+                 + (" (time budget reached)" if fit.stopped_by_time else "")]
+        notes += [f"{k}: {v}" for k, v in _metrics(ev).items()]
         return {"run": pathlib.Path(out / "train"), "model": pathlib.Path(exp.metadata_json)}, notes
 
     def fly():

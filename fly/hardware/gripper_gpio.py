@@ -17,7 +17,7 @@ installed; ``GpioGripper(lines=FakeLines())`` is the test double.
 from __future__ import annotations
 
 import logging
-from typing import Any, Protocol
+from typing import Protocol
 
 from softdrone_core.errors import FlightInputError
 
