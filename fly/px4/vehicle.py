@@ -168,8 +168,14 @@ class Px4Vehicle:
         return self._ground_truth() if self._ground_truth else None
 
     def arm(self) -> None:
+        """Arm in OFFBOARD: PX4 arms in offboard only with the setpoint stream already running (a hold at the
+        current position), and this works without an RC transmitter, unlike arming in a manual mode."""
         if not self.allow_arm:
             raise FlightInputError("refusing to arm a real vehicle without --arm")
+        if not self._engaged_offboard:
+            with self._lock:
+                self._setpoint_ned = self._hold_here_ned()
+            self.engage_offboard()
         deadline = time.monotonic() + self.cfg.arm_retry_s
         while True:
             res = self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0)
@@ -186,6 +192,8 @@ class Px4Vehicle:
 
     def engage_offboard(self) -> None:
         """Switch to OFFBOARD (the stream has been running for the time PX4 requires)."""
+        if self._engaged_offboard and P.decode_custom_mode(self._custom_mode)[0] == P.MAIN_OFFBOARD:
+            return
         wait = self.cfg.stream_before_offboard_s - self._stream_age_s()
         if wait > 0:
             time.sleep(wait)
@@ -202,9 +210,8 @@ class Px4Vehicle:
     def takeoff(self, height_m: float, timeout_s: float = 10.0) -> None:
         st = self.state()
         target = st.p_world + np.array([0.0, 0.0, height_m])
-        self.send_setpoint(Setpoint.hold(self.now(), st.p_world, st.yaw_rad))
-        self.engage_offboard()
-        self.arm()
+        if not st.armed:
+            self.arm()
         self.send_setpoint(Setpoint.hold(self.now(), target, st.yaw_rad))
         deadline = time.monotonic() + timeout_s
         while True:
