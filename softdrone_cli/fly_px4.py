@@ -39,7 +39,7 @@ def register(app: typer.Typer) -> None:
         model: Optional[pathlib.Path] = typer.Option(None, "--model", help="model.json of `softdrone train export`."),
         gripper: str = typer.Option("sim", "--gripper", help="sim | serial:PORT[:BAUD] | gpio[:CHIP:B1:B0]"),
         camera: str = typer.Option("none", "--camera", help="none | realsense | replay:BAG (for --target-source model)"),
-        arm: bool = typer.Option(False, "--arm", help="Allow arming the vehicle (required for anything but the simulator)."),
+        arm: bool = typer.Option(False, "--arm", help="Allow arming the vehicle (required for every MAVLink vehicle, fly sim-vehicle included)."),
         config: Optional[pathlib.Path] = typer.Option(None, "--config", help="Mission YAML (mission:, px4: sections)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the observation point and the oracle's noise."),
         out: pathlib.Path = typer.Option(pathlib.Path("flight"), "--out", help="Flight log folder."),

@@ -44,7 +44,7 @@ class SmootherConfig:
     twist_change_sigma_w_rad_s: float = 0.01  # r3: transition_angular_velocity_prior_cov
     twist_prior_var_v: float = 10.0          # t4 (m/s)^2: velocity_prior_var
     twist_prior_var_w: float = 1.0           # r4 (rad/s)^2: angular_velocity_prior_var
-    nominal_rate_hz: float = 30.0            # camera rate the per-step sigmas refer to (D435 colour at 30 Hz)
+    nominal_rate_hz: float = 30.0            # camera rate the per-step sigmas refer to (D455 colour at 30 Hz)
     gate_chi2: float = 22.46                 # chi-square, 6 dof, p = 0.999
     gate_sigma_t_m: float = 0.05             # innovation sigma added in the gate only (~ real measurement noise;
     #                                          t1 = 0.2 m would let a 0.5 m outlier through)

@@ -126,3 +126,13 @@ def test_fly_mission_cli_bad_input_exits_2(cli, tmp_path):
     code, out, err = cli("fly", "mission", "--connect", "bogus://x", "--target-pose", "1,0,0.75,0",
                          "--out", str(tmp_path / "g"))
     assert code == 2 and "--connect" in (out + err)
+
+
+def test_a_second_geofence_in_the_px4_section_is_refused(tmp_path):
+    from fly.px4.mission import _load
+    from softdrone_core.errors import ConfigError
+
+    cfg = tmp_path / "m.yaml"
+    cfg.write_text("px4:\n  geofence:\n    max_speed_m_s: 9.0\n")
+    with pytest.raises(ConfigError, match="px4.geofence"):
+        _load(cfg)
