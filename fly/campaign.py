@@ -59,7 +59,8 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
             keypoints: KeypointKind = "oracle", model: str | pathlib.Path | None = None, seed: int = 0,
             out: str | pathlib.Path = "flight", overwrite: bool = False, render: bool | None = None,
             config: str | pathlib.Path | None = None, faults: dict | None = None,
-            paced: bool = False, target_speed: float | None = None, render_threads: int = 0) -> MissionOutcome:
+            paced: bool = False, target_speed: float | None = None, render_threads: int = 0,
+            gripper_states: str | pathlib.Path | None = None) -> MissionOutcome:
     """Fly one simulated grasp mission and write its flight log to ``out``.
 
     ``mode``: ``mocap`` (motion-capture vehicle and target estimates) or ``vision``
@@ -95,7 +96,8 @@ def run_sim(object_name: str = "medkit", speed: float = 0.5, mode: Mode = "visio
                          render=(keypoints == "model") if render is None else bool(render),
                          config=pathlib.Path(config) if config else None, faults=dict(faults or {}),
                          paced=bool(paced), target_speed_m_s=None if target_speed is None else float(target_speed),
-                         render_threads=int(render_threads))
+                         render_threads=int(render_threads),
+                         gripper_states=pathlib.Path(gripper_states) if gripper_states else None)
     return fly_simulated(spec, out, overwrite)
 
 

@@ -38,6 +38,8 @@ def register(app: typer.Typer) -> None:
                                                   help="Virtual target X,Y,Z,YAW (world ENU from take-off; m, rad)."),
         model: Optional[pathlib.Path] = typer.Option(None, "--model", help="model.json of `softdrone train export`."),
         gripper: str = typer.Option("sim", "--gripper", help="sim | serial:PORT[:BAUD] | gpio[:CHIP:B1:B0]"),
+        gripper_states: Optional[pathlib.Path] = typer.Option(None, "--gripper-states",
+                                                              help="Winch angles per state (default: the shipped file)."),
         camera: str = typer.Option("none", "--camera", help="none | realsense | replay:BAG (for --target-source model)"),
         arm: bool = typer.Option(False, "--arm", help="Allow arming the vehicle (required for every MAVLink vehicle, fly sim-vehicle included)."),
         config: Optional[pathlib.Path] = typer.Option(None, "--config", help="Mission YAML (mission:, px4: sections)."),
@@ -57,7 +59,7 @@ def register(app: typer.Typer) -> None:
         pose = parse_floats(target_pose, 4, "--target-pose") if target_pose else None
         res = run_px4_mission(connect, object_name=object_name, speed=speed, target_source=target_source,
                               target_pose=pose, model=model, gripper=gripper, camera=camera, allow_arm=arm,
-                              config=config, seed=seed, out=out, overwrite=overwrite,
+                              config=config, seed=seed, out=out, overwrite=overwrite, gripper_states=gripper_states,
                               say=lambda s: console.print(s, highlight=False))
         console.print("success" if res.success else f"failure: {res.reason}", highlight=False)
         console.print(f"flight log: {res.log_dir}")

@@ -22,6 +22,8 @@ def register(app: typer.Typer) -> None:
         model: pathlib.Path = typer.Option(None, "--model", help="Exported keypoint model (model.json or its run dir)."),
         render: bool = typer.Option(None, "--render/--no-render", help="Render camera images (default: with --model)."),
         config: pathlib.Path = typer.Option(None, "--config", help="YAML with mission:/sim: overrides."),
+        gripper_states: pathlib.Path = typer.Option(None, "--gripper-states",
+                                                    help="Winch angles per state (from `fly gripper optimize`)."),
         seed: int = typer.Option(0, "--seed", help="Random seed of the scene, noise and observation point."),
         paced: bool = typer.Option(False, "--paced", help="Run at wall-clock pace (default: lockstep, faster)."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing flight folder."),
@@ -35,7 +37,7 @@ def register(app: typer.Typer) -> None:
         kp = keypoints or ("model" if model is not None else "oracle")
         res = run_sim(object_name=object_name, speed=speed, mode=mode, target=target, keypoints=kp, model=model,
                       seed=seed, out=out, overwrite=overwrite, render=render, config=config, paced=paced,
-                      target_speed=target_speed)
+                      target_speed=target_speed, gripper_states=gripper_states)
         console.print("success" if res.success else f"failure: {res.reason}", markup=False, highlight=False)
         print_outputs("flight log", {"folder": res.log_dir})
         if not res.success:

@@ -68,6 +68,7 @@ class SimFlightSpec:
     paced: bool = False  # keep the simulation at wall-clock pace (lockstep, as fast as possible, otherwise)
     target_speed_m_s: float | None = None  # linear walker / turntable tangential speed (None: the model's default)
     render_threads: int = 0  # Open3D ray-casting threads (0: all cores)
+    gripper_states: pathlib.Path | None = None  # winch angles per state (None: the shipped, FEM-optimised file)
 
 
 def _load_file_config(path: pathlib.Path | None) -> SimFileConfig:
@@ -177,7 +178,7 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
     vehicle = SimVehicle(world, faults, target, paced=spec.paced, control_rate_hz=mcfg.control_rate_hz)
     planner = MinSnapGraspPlanner(obj.grasp_axis, mcfg.grasp_offset_m)
     offset = planner.grasp_offset_m
-    gripper = SimGripper(vehicle, load_gripper_states(), obj, target, offset, fc.gripper_close_latency_s, faults,
+    gripper = SimGripper(vehicle, load_gripper_states(spec.gripper_states), obj, target, offset, fc.gripper_close_latency_s, faults,
                          fc.gripper_latency_jitter_s, r_grip)
     mount = load_drone().cameras["front"]
     camera = None
@@ -246,6 +247,7 @@ def _metadata(spec, fc, res: MissionResult, gripper: SimGripper, world: SimWorld
                     "estimate_error_at_end_m": world.estimate_error_m,
                     "refused_setpoints": vehicle.refused_setpoints},
         "gripper": to_dict(drone.gripper),
+        "gripper_states": str(spec.gripper_states) if spec.gripper_states else "sample_data/gripper_states.yaml",
         "camera_frames": 0 if camera is None else camera.frames,
         "sim_time_s": res.t_end_s - res.t_start_s, "wall_time_s": wall_s, "mission_wall_s": mission_wall_s,
         "mission_cpu_s": mission_cpu_s,

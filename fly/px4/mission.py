@@ -209,7 +209,8 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
                     target_pose: list[float] | None = None, model: pathlib.Path | None = None, gripper: str | Gripper = "sim",
                     camera: str = "none", allow_arm: bool = False, config: pathlib.Path | None = None, seed: int = 0,
                     out: pathlib.Path = pathlib.Path("flight"), overwrite: bool = False,
-                    say: Callable[[str], None] = print, connect_timeout_s: float = 30.0) -> MissionOutcome:
+                    say: Callable[[str], None] = print, connect_timeout_s: float = 30.0,
+                    gripper_states: pathlib.Path | None = None) -> MissionOutcome:
     """Connect, pre-flight check, fly the grasp mission on PX4, write the flight log; the outcome."""
     if target_source not in TARGET_SOURCES:
         raise FlightInputError(f"--target-source: unknown '{target_source}'; choose one of {', '.join(TARGET_SOURCES)}")
@@ -228,7 +229,7 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
     obj = load_object(object_name)
     x, y, z, yaw = target_pose
     T_world_target = SE3.from_yaw(yaw, (x, y, z))
-    grip = make_gripper(gripper) if isinstance(gripper, str) else gripper
+    grip = make_gripper(gripper, gripper_states) if isinstance(gripper, str) else gripper
 
     vehicle = Px4Vehicle(connect, allow_arm=allow_arm, config=cfg.px4)
     try:
