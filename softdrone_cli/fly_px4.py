@@ -40,6 +40,9 @@ def register(app: typer.Typer) -> None:
         gripper: str = typer.Option("sim", "--gripper", help="sim | serial:PORT[:BAUD] | gpio[:CHIP:B1:B0]"),
         gripper_states: Optional[pathlib.Path] = typer.Option(None, "--gripper-states",
                                                               help="Winch angles per state (default: the shipped file)."),
+        external_pose: str = typer.Option("none", "--external-pose",
+                                          help="Forward a pose to PX4: none | replay:BAG#TOPIC[:vio|mocap] "
+                                               "(VIO as ODOMETRY, mocap as ATT_POS_MOCAP)."),
         camera: str = typer.Option("none", "--camera", help="none | realsense | replay:BAG (for --target-source model)"),
         arm: bool = typer.Option(False, "--arm", help="Allow arming the vehicle (required for every MAVLink vehicle, fly sim-vehicle included)."),
         config: Optional[pathlib.Path] = typer.Option(None, "--config", help="Mission YAML (mission:, px4: sections)."),
@@ -60,6 +63,7 @@ def register(app: typer.Typer) -> None:
         res = run_px4_mission(connect, object_name=object_name, speed=speed, target_source=target_source,
                               target_pose=pose, model=model, gripper=gripper, camera=camera, allow_arm=arm,
                               config=config, seed=seed, out=out, overwrite=overwrite, gripper_states=gripper_states,
+                              external_pose=external_pose,
                               say=lambda s: console.print(s, highlight=False))
         console.print("success" if res.success else f"failure: {res.reason}", highlight=False)
         console.print(f"flight log: {res.log_dir}")

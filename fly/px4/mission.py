@@ -42,6 +42,7 @@ from ..mission.config import MissionConfig
 from ..mission.machine import GraspMission, TargetPrior
 from ..mission.planning import MinSnapGraspPlanner
 from ..mission.recorder import MissionRecorder
+from .external_pose import ExternalPoseForwarder, ReplayPoseSource, parse_external_pose
 from .vehicle import Geofence, Px4Config, Px4Vehicle
 
 TARGET_SOURCES = ("oracle", "model", "mocap")
@@ -210,7 +211,7 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
                     camera: str = "none", allow_arm: bool = False, config: pathlib.Path | None = None, seed: int = 0,
                     out: pathlib.Path = pathlib.Path("flight"), overwrite: bool = False,
                     say: Callable[[str], None] = print, connect_timeout_s: float = 30.0,
-                    gripper_states: pathlib.Path | None = None) -> MissionOutcome:
+                    gripper_states: pathlib.Path | None = None, external_pose: str = "none") -> MissionOutcome:
     """Connect, pre-flight check, fly the grasp mission on PX4, write the flight log; the outcome."""
     if target_source not in TARGET_SOURCES:
         raise FlightInputError(f"--target-source: unknown '{target_source}'; choose one of {', '.join(TARGET_SOURCES)}")
@@ -231,13 +232,21 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
     T_world_target = SE3.from_yaw(yaw, (x, y, z))
     grip = make_gripper(gripper, gripper_states) if isinstance(gripper, str) else gripper
 
+    ext = parse_external_pose(external_pose)
+    ext_source = ReplayPoseSource(ext[0], ext[1]) if ext else None
     vehicle = Px4Vehicle(connect, allow_arm=allow_arm, config=cfg.px4)
+    forwarder = None
     try:
         say(f"connecting to PX4 on {connect} ...")
         vehicle.connect(connect_timeout_s)
+        if ext_source is not None:
+            forwarder = ExternalPoseForwarder(vehicle, ext_source, ext[2]).start()
+            say(f"forwarding {ext[2]} poses from {ext[0]}#{ext[1]}")
         return fly_mission(vehicle, grip, obj, float(speed), target_source, T_world_target, model, camera, cfg, seed,
                            out, overwrite, say, allow_arm=allow_arm, label=connect)
     finally:
+        if forwarder is not None:
+            forwarder.stop()
         vehicle.close()
         close = getattr(grip, "close", None)
         if close:

@@ -74,6 +74,7 @@ class Px4SimEndpoint:
         self._next_send: dict[int, float] = {}
         self._hold_p: np.ndarray | None = None
         self.events: list[tuple[float, str]] = []
+        self.external_poses: list = []
         self.link_down = False  # test hook: the radio link is dead both ways (nothing in, nothing out)
 
     # ---- lifecycle ----------------------------------------------------------------------------
@@ -129,6 +130,11 @@ class Px4SimEndpoint:
                 self._on_setpoint(msg)
             elif t == "COMMAND_LONG":
                 self._on_command(msg)
+            elif t in ("ODOMETRY", "ATT_POS_MOCAP", "VISION_POSITION_ESTIMATE"):
+                # external pose (VIO / mocap): recorded for inspection; this simulator's estimate stays its own
+                self.external_poses.append(msg)
+                if len(self.external_poses) > 10_000:
+                    del self.external_poses[:5_000]
 
     def _on_setpoint(self, msg) -> None:
         if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
