@@ -22,7 +22,7 @@ from __future__ import annotations
 import pathlib
 from dataclasses import dataclass
 
-from softdrone_core.errors import ConfigError
+from softdrone_core.errors import ConfigError, FlightInputError
 from softdrone_core.config import read_yaml
 from softdrone_core.paths import sample_data_dir
 
@@ -65,3 +65,11 @@ def load_gripper_states(path: str | pathlib.Path | None = None) -> dict[str, Gri
             raise ConfigError(f"{p}: field 'states.{name}': winch angles must be finite, got {f}, {r}")
         out[name] = GripperCommand(name, f, r)
     return out
+
+
+def gripper_command(states: dict[str, GripperCommand], name: str) -> GripperCommand:
+    """The command of state ``name``; an unknown name is bad input (it names the known ones)."""
+    try:
+        return states[name]
+    except KeyError:
+        raise FlightInputError(f"unknown gripper state '{name}'; known: {', '.join(sorted(states))}") from None

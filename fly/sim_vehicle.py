@@ -27,12 +27,12 @@ from typing import Callable
 import numpy as np
 
 from softdrone_core.camera import PinholeCamera
-from softdrone_core.errors import FlightError, FlightInputError
+from softdrone_core.errors import FlightError
 from softdrone_core.objects import ObjectModel
 from softdrone_core.transforms import SE3
 
 from .grasp_model import GraspResult, evaluate_grasp
-from .gripper_states import GripperCommand
+from .gripper_states import GripperCommand, gripper_command
 from .interfaces import CAMERAS, GRIPPERS, VEHICLES, CameraFrame, Setpoint, TargetEstimate, VehicleHealth, VehicleState
 from .mission.moves import plan_move
 from .sim import SimWorld
@@ -259,11 +259,9 @@ class SimGripper:
         return self._state
 
     def set_state(self, name: str, timeout_s: float = 0.5) -> bool:
-        if name not in self.states:
-            raise FlightInputError(f"unknown gripper state '{name}'; known: {', '.join(sorted(self.states))}")
+        cmd = gripper_command(self.states, name)
         if self.faults.gripper_no_ack:
             return False
-        cmd = self.states[name]
         self._state = name
         self._angles = (cmd.front_winch_rad, cmd.rear_winch_rad)
         if name == "closed" and self.t_closed_s is None:

@@ -32,7 +32,7 @@ from typing import Any
 
 from softdrone_core.errors import FlightInputError
 
-from ..gripper_states import GripperCommand, load_gripper_states
+from ..gripper_states import GripperCommand, gripper_command, load_gripper_states
 from ..interfaces import GRIPPERS, GripperError
 
 log = logging.getLogger(__name__)
@@ -105,9 +105,7 @@ class SerialGripper:
             return None
 
     def set_state(self, name: str, timeout_s: float = 0.5) -> bool:
-        if name not in self.states:
-            raise FlightInputError(f"unknown gripper state '{name}'; known: {', '.join(sorted(self.states))}")
-        cmd = self.states[name]
+        cmd = gripper_command(self.states, name)
         ok = self.set_angles(cmd.front_winch_rad, cmd.rear_winch_rad, timeout_s)
         if ok:
             self._state = name

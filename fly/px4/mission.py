@@ -36,7 +36,7 @@ from softdrone_core.objects import load_object
 from softdrone_core.transforms import SE3
 
 from ..campaign import MissionOutcome
-from ..gripper_states import GripperCommand, load_gripper_states
+from ..gripper_states import GripperCommand, gripper_command, load_gripper_states
 from ..interfaces import Camera, Gripper
 from ..mission.config import MissionConfig
 from ..mission.machine import GraspMission, TargetPrior
@@ -69,8 +69,7 @@ class VirtualGripper:
         return self._state
 
     def set_state(self, name: str, timeout_s: float = 0.5) -> bool:
-        if name not in self.states:
-            raise FlightInputError(f"unknown gripper state '{name}'; known: {', '.join(sorted(self.states))}")
+        gripper_command(self.states, name)
         self._state = name
         return True
 
