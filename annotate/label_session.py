@@ -8,7 +8,6 @@ coordinates (OpenCV's and COCO's convention).
 
 from __future__ import annotations
 
-import math
 import pathlib
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
@@ -123,41 +122,35 @@ class LabelSession:
 def parse_label_update(body: object, session: LabelSession) -> dict[int, dict[str, list[float] | None]]:
     """Validate a labels body from the page: ``{"labels": {frame: {name: [u, v] | null}}}``.
 
-    Raises AnnotateInputError naming the first problem (unknown frame or keypoint, a pixel that
-    is not two finite numbers inside the image).
+    Keypoint names and pixel values are checked by the labels-file reader (:func:`annotate.labels.parse_labels`);
+    on top, every frame must be one of the session's and every pixel inside its image. ``null`` (skipped)
+    entries are kept. Raises AnnotateInputError naming the first problem.
     """
+    from .labels import parse_labels
+
     if not isinstance(body, dict) or not isinstance(body.get("labels"), dict):
         raise AnnotateInputError("body must be an object with a 'labels' object")
-    names = set(session.keypoint_names)
-    out: dict[int, dict[str, list[float] | None]] = {}
+    frames = []
     for key, kps in body["labels"].items():
         try:
             frame_id = int(key)
         except (TypeError, ValueError):
             raise AnnotateInputError(f"labels: frame key {key!r} is not an integer") from None
-        fr = session.frame(frame_id)
-        if fr is None:
+        if session.frame(frame_id) is None:
             raise AnnotateInputError(f"labels: frame {frame_id} is not one of this session's frames")
-        if not isinstance(kps, dict):
-            raise AnnotateInputError(f"labels: frame {frame_id}: expected an object of keypoints")
-        clean: dict[str, list[float] | None] = {}
-        for name, uv in kps.items():
-            if name not in names:
-                raise AnnotateInputError(f"labels: frame {frame_id}: unknown keypoint {name!r}")
-            if uv is None:
-                clean[name] = None
-                continue
-            if (not isinstance(uv, list) or len(uv) != 2
-                    or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in uv)
-                    or not all(math.isfinite(c) for c in uv)):
-                raise AnnotateInputError(f"labels: frame {frame_id}: keypoint {name!r}: expected [u, v] or null")
-            u, v = float(uv[0]), float(uv[1])
+        frames.append({"frame": frame_id, "keypoints": kps})
+    parsed = parse_labels({"object": session.object_model.name, "frames": frames}, session.object_model, "labels")
+    out: dict[int, dict[str, list[float] | None]] = {}
+    for raw, lf in zip(frames, parsed.frames):
+        fr = session.frame(lf.frame)
+        clean: dict[str, list[float] | None] = {n: None for n, uv in raw["keypoints"].items() if uv is None}
+        for name, (u, v) in lf.keypoints.items():
             if not (-0.5 <= u <= fr.width - 0.5 and -0.5 <= v <= fr.height - 0.5):
-                raise AnnotateInputError(f"labels: frame {frame_id}: keypoint {name!r} at ({u:.1f}, {v:.1f}) "
+                raise AnnotateInputError(f"labels: frame {lf.frame}: keypoint {name!r} at ({u:.1f}, {v:.1f}) "
                                          f"is outside the {fr.width}x{fr.height} image")
             clean[name] = [round(u, 3), round(v, 3)]
         if clean:
-            out[frame_id] = clean
+            out[lf.frame] = clean
     return out
 
 
