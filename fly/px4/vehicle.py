@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from softdrone_core.errors import FlightError, FlightInputError
+from softdrone_core.transforms import SE3
 
 from ..interfaces import VEHICLES, Setpoint, VehicleHealth, VehicleState
 from . import protocol as P
@@ -292,7 +293,7 @@ class Px4Vehicle:
         """Forward a VIO pose to PX4 as ODOMETRY (pose in MAV_FRAME_LOCAL_NED, twist in MAV_FRAME_BODY_FRD)."""
         q_ned = P.q_ned_frd_from_enu_flu(q_wxyz)
         p = P.p_ned_from_enu(p_world)
-        R_ned_frd = _R(q_ned)
+        R_ned_frd = SE3.from_quat_wxyz(q_ned).R
         v_body_frd = R_ned_frd.T @ P.p_ned_from_enu(v_world)
         w_frd = P.flu_to_frd(omega_body)
         nan21 = [math.nan] + [0.0] * 20
@@ -313,7 +314,7 @@ class Px4Vehicle:
         return time.monotonic() - self._lpos_time < self.cfg.position_timeout_s
 
     def _hold_here_ned(self) -> tuple:
-        yaw = math.atan2(*(_R(self._q_ned_frd)[[1, 0], 0]))
+        yaw = SE3.from_quat_wxyz(self._q_ned_frd).yaw()  # heading of FRD x in NED
         return (self._p_ned.copy(), np.zeros(3), np.zeros(3), yaw)
 
     def _stream_age_s(self) -> float:
@@ -444,13 +445,6 @@ def _is_autopilot(msg) -> bool:
     return (msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
             and msg.type not in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL,
                                  mavlink.MAV_TYPE_CAMERA))
-
-
-def _R(q_wxyz) -> np.ndarray:
-    w, x, y, z = q_wxyz
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _result_name(res: int | None) -> str:
