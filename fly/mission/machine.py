@@ -163,6 +163,12 @@ class GraspMission:
             raise MissionAbort(f"vehicle failsafe: {', '.join(problems)}")
         st = v.state()
         t = v.now()
+        if st.is_finite() and (not st.position_valid or t - st.t_s > s.vehicle_estimate_stale_s):
+            # after this process was descheduled, a fresh estimate may sit in the link's receive buffer, not
+            # yet handed over: one control period for the receiver before calling the estimate stale
+            v.wait(self.dt)
+            st = v.state()
+            t = v.now()
         if not st.is_finite():
             raise MissionAbort("vehicle estimate stale: not finite")
         if not st.position_valid or t - st.t_s > s.vehicle_estimate_stale_s:

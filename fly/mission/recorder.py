@@ -7,6 +7,7 @@ writer (tests, benchmarks of the bare loop) every call is a no-op.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable
 
 from ..perception.global_pose import ros_pose_covariance
@@ -25,6 +26,7 @@ class MissionRecorder:
         self._period = 1.0 / rate_hz
         self._next_state_t = -1e18
         self._next_target_t = -1e18
+        self._last_est_t = -math.inf
         self._target_truth = target_truth
         self.events: list[tuple[float, str, dict]] = []
 
@@ -39,7 +41,9 @@ class MissionRecorder:
             return
         self._next_state_t = t_s + self._period - 1e-9
         w = self.writer
-        w.odometry(est.t_s, est.p_world, est.q_wxyz, est.v_world, est.omega_body)
+        if est.t_s > self._last_est_t:  # each estimate once: a real autopilot's may not change between ticks
+            self._last_est_t = est.t_s
+            w.odometry(est.t_s, est.p_world, est.q_wxyz, est.v_world, est.omega_body)
         if truth is not None:
             w.ground_truth(truth.t_s, truth.p_world, truth.q_wxyz, truth.v_world)
         if sp is not None:

@@ -155,9 +155,11 @@ class Px4Vehicle:
         return time.monotonic() - self._t0
 
     def state(self) -> VehicleState:
+        """The latest estimate PX4 sent, stamped with the time it arrived (flight clock), so that its age is
+        ``now() - t_s``; ``-inf`` before the first LOCAL_POSITION_NED."""
         with self._lock:
             return VehicleState(
-                self.now(), P.p_enu_from_ned(self._p_ned), P.p_enu_from_ned(self._v_ned),
+                self._lpos_time - self._t0, P.p_enu_from_ned(self._p_ned), P.p_enu_from_ned(self._v_ned),
                 P.q_enu_flu_from_ned_frd(self._q_ned_frd), P.frd_to_flu(self._w_frd),
                 armed=bool(self._base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
                 in_air=self._landed_state in (mavlink.MAV_LANDED_STATE_IN_AIR, mavlink.MAV_LANDED_STATE_LANDING),

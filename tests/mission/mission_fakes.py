@@ -3,7 +3,7 @@ logic without the physics: the vehicle tracks every setpoint exactly (kinematic)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -18,6 +18,8 @@ from softdrone_core.transforms import SE3
 @dataclass
 class Faults:
     estimate_freeze_at_s: float | None = None  # vehicle estimate stops updating from this time
+    estimate_late_once_at_s: float | None = None  # one read at this time gets a 0.3 s old estimate (as after a
+    #                                              process stall, before the receiver drained the link)
     failsafe_at_s: float | None = None
     target_visible: bool = True
     target_hidden_from_s: float | None = None
@@ -43,6 +45,10 @@ class KinematicVehicle:
                             in_air=self.in_air, landed=not self.in_air)
 
     def state(self):
+        late = self.faults.estimate_late_once_at_s
+        if late is not None and self.t >= late and not getattr(self, "_was_late", False):
+            self._was_late = True
+            return replace(self._truth(), t_s=self.t - 0.3)
         f = self.faults.estimate_freeze_at_s
         if f is not None and self.t >= f:
             if self._frozen is None:

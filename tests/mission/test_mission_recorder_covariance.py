@@ -1,4 +1,4 @@
-"""The flight log stores target covariances in ROS order and world axes, whatever the object's attitude."""
+"""What the mission recorder writes: target covariances in ROS order and world axes, each vehicle estimate once."""
 
 from __future__ import annotations
 
@@ -21,3 +21,19 @@ def test_target_covariance_is_logged_translation_first_in_world_axes(tmp_path):
     # the object's x (1 cm) is world y; its y (2 cm) is world x
     assert np.allclose(np.diag(logged)[:3], [4e-4, 1e-4, 9e-4])
     assert np.allclose(np.diag(logged)[3:], [0.02, 0.01, 0.03])
+
+
+def test_an_estimate_that_did_not_change_between_ticks_is_logged_once(tmp_path):
+    from fly.interfaces import VehicleState
+
+    def est(t):
+        return VehicleState(t, [t, 0.0, 1.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])
+
+    with FlightLogWriter(tmp_path / "f") as w:
+        rec = MissionRecorder(w, rate_hz=50.0)
+        # ticks at 50 Hz; the autopilot's telemetry arrived at 0.00, 0.00 (no new one), 0.035, 0.06
+        for tick, stamp in ((0.0, 0.0), (0.02, 0.0), (0.04, 0.035), (0.06, 0.06)):
+            rec.tick(tick, est(stamp), None, None)
+        w.finish({"outcome": "success"})
+    t = read_flight(tmp_path / "f").odometry.t_s
+    assert np.allclose(t, [0.0, 0.035, 0.06])  # strictly increasing, as trajectory alignment needs

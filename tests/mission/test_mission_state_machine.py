@@ -85,6 +85,15 @@ def test_vehicle_estimate_stale_mid_approach_aborts():
     assert res.landed and "closed" not in grip.history
 
 
+def test_one_late_estimate_read_that_is_fresh_a_control_period_later_does_not_abort():
+    m0, _, _ = _mission()
+    t_plan = m0.run().t_plan_s
+    m, _, grip = _mission(faults=Faults(estimate_late_once_at_s=t_plan + 0.5))
+    res = m.run()
+    assert res.completed and res.reason == "", res.reason
+    assert grip.history[-1] == "closed"
+
+
 def test_nan_setpoint_is_never_sent_and_aborts():
     m, veh, _ = _mission(planner=HermitePlanner(nan_after_s=0.5))
     res = m.run()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import socket
 
 import pytest
@@ -41,3 +42,41 @@ def link():
             obj.close() if isinstance(obj, Px4Vehicle) else obj.stop()
         except Exception:
             pass
+
+
+@pytest.fixture
+def sim_vehicle_process():
+    """``fly sim-vehicle`` in its own process, as PX4 SITL would be: yields ``(port, stop)``.
+
+    ``stop()`` interrupts it (Ctrl+C) and returns what it printed, its event log included. Being another
+    process, its telemetry does not share a GIL with the mission under test, as PX4's never would.
+    """
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    port = free_udp_port()
+    code = "import sys; from softdrone_cli.main import run_cli; sys.exit(run_cli(sys.argv[1:]))"
+    proc = subprocess.Popen([sys.executable, "-u", "-c", code, "fly", "sim-vehicle", "--listen",
+                             f"udpout:127.0.0.1:{port}", "--boot-delay", "0.5", "--duration", "300"],
+                            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    first = proc.stdout.readline()  # printed once the endpoint is open
+    if "sim-vehicle:" not in first:
+        proc.kill()
+        raise RuntimeError(f"fly sim-vehicle did not start: {first}{proc.stdout.read()}")
+    output: list[str] = [first]
+
+    def stop() -> str:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                out, _ = proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                out, _ = proc.communicate()
+            output.append(out)
+        return "".join(output)
+
+    yield port, stop
+    stop()

@@ -95,6 +95,20 @@ def test_bad_setpoints_are_never_queued(link):
         veh.send_setpoint(Setpoint(0.0, [0, 0, 1], [9.0, 0, 0]))
 
 
+def test_the_estimate_is_stamped_when_it_arrived_so_a_stopped_position_stream_ages_it(link):
+    make_vehicle, make_sim = link
+    make_sim()
+    veh = make_vehicle()
+    veh.connect(10)
+    assert veh.now() - veh.state().t_s < 0.1  # 50 Hz telemetry: fresh
+    # PX4 stops streaming LOCAL_POSITION_NED (interval -1) while heartbeats and attitude go on
+    veh._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, -1)
+    time.sleep(0.3)
+    st = veh.state()
+    assert 0.25 < veh.now() - st.t_s < 1.0  # the age the mission checks is the estimate's, not the call's
+    assert wait_until(lambda: not veh.health().estimate_ok, 2) and veh.health().link_ok
+
+
 @pytest.mark.slow
 def test_setpoint_stream_interrupted_makes_the_vehicle_fail_safe_like_px4(link):
     make_vehicle, make_sim = link

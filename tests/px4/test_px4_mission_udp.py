@@ -24,15 +24,24 @@ def _silent(_):
     pass
 
 
+def _real_time_config(tmp_path, *safety: str):
+    """A mission file with PX4's own estimate timeout (~0.5 s) instead of our tighter 0.2 s: these tests check
+    the protocol and the fail-safes over a real-time link, not the test host's scheduling (the simulated PX4
+    may share this process); the 0.2 s abort has its own lockstep tests (tests/mission)."""
+    cfg = tmp_path / "m.yaml"
+    cfg.write_text("mission:\n  safety:\n" + "".join(f"    {ln}\n" for ln in ("vehicle_estimate_stale_s: 0.5", *safety)))
+    return cfg
+
+
 @pytest.mark.slow
-def test_grasp_mission_over_udp_succeeds_and_matches_the_in_process_simulator(link, tmp_path):
-    make_vehicle, make_sim = link
-    sim = make_sim()
-    port = make_vehicle.port
+def test_grasp_mission_over_udp_succeeds_and_matches_the_in_process_simulator(sim_vehicle_process, tmp_path):
+    port, stop_sim = sim_vehicle_process
     res = run_px4_mission(f"udpin:127.0.0.1:{port}", target_pose=TARGET, allow_arm=True, out=tmp_path / "udp",
-                          seed=3, say=_silent)
+                          config=_real_time_config(tmp_path), seed=3, say=_silent)
     assert res.success, res.reason
-    assert not sim.armed or sim.mode == "AUTO.LAND"
+    events = stop_sim()
+    log = [ln.split(" s  ", 1)[1] for ln in events.splitlines() if " s  " in ln]  # "   22.64 s  mode AUTO.LAND"
+    assert log[-2:] == ["mode AUTO.LAND (commanded)", "disarmed"], events  # landed the PX4 way, then disarmed
     udp = read_flight(tmp_path / "udp").metadata
 
     # the same mission, same seeds, in-process (lockstep) on the same simulator
@@ -62,11 +71,10 @@ def test_heartbeat_loss_mid_approach_aborts_and_the_vehicle_ends_held(link, tmp_
         sim.link_down = True
 
     threading.Thread(target=cut_link, daemon=True).start()
-    cfg = tmp_path / "m.yaml"
-    cfg.write_text("mission:\n  safety:\n    abort_action: hold\n")
     res = run_px4_mission(f"udpin:127.0.0.1:{port}", target_pose=TARGET, allow_arm=True, out=tmp_path / "f",
-                          config=cfg, say=_silent)
-    assert not res.success and "link lost" in res.reason
+                          config=_real_time_config(tmp_path, "abort_action: hold"), say=_silent)
+    # everything falls silent: the link counts as lost after 0.5 s, when the position estimate goes stale too
+    assert not res.success and ("link lost" in res.reason or "vehicle estimate stale" in res.reason), res.reason
     assert read_flight(tmp_path / "f").outcome in ("failure", "aborted")
     time.sleep(1.5)
     assert sim.mode == "AUTO.LOITER" and sim.world.in_air  # PX4's offboard-loss action holds it
@@ -85,7 +93,7 @@ def test_pilot_mode_switch_hands_control_back_without_commanding_a_landing(link,
 
     threading.Thread(target=pilot, daemon=True).start()
     res = run_px4_mission(f"udpin:127.0.0.1:{make_vehicle.port}", target_pose=TARGET, allow_arm=True,
-                          out=tmp_path / "f", say=_silent)
+                          out=tmp_path / "f", config=_real_time_config(tmp_path), say=_silent)
     # PX4 reports its mode in the 1 Hz HEARTBEAT: the mission notices the switch from that, or first from the
     # tracking error of a vehicle that no longer follows it; either way it stops commanding
     assert not res.success and ("left OFFBOARD" in res.reason or "tracking error" in res.reason), res.reason
