@@ -114,6 +114,8 @@ class CampaignSpec:
     keypoints: str = "oracle"
     model: str | None = None
     seed: int = 0
+    config: str | None = None          # mission:/sim: overrides flown in every trial
+    gripper_states: str | None = None  # winch angles per state (None: the shipped, FEM-optimised file)
 
     def flights(self) -> list[tuple[str, float, int, str]]:
         """(object, speed, seed, folder name) of every flight, in table order. Trial k of every
@@ -124,7 +126,17 @@ class CampaignSpec:
     def as_dict(self) -> dict:
         return {"schema": CAMPAIGN_SCHEMA, "objects": list(self.objects), "speeds_m_s": list(self.speeds_m_s),
                 "trials": self.trials, "mode": self.mode, "target": self.target, "keypoints": self.keypoints,
-                "model": self.model, "seed": self.seed}
+                "model": self.model, "seed": self.seed,
+                # only when given, so that campaigns from before these options still resume; with a content
+                # hash, so that resuming after the file changed is refused (the table would mix two setups)
+                **{k: {"path": v, "sha256": _file_sha256(v)} for k, v in (("config", self.config),
+                                                                     ("gripper_states", self.gripper_states)) if v}}
+
+
+def _file_sha256(path: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -152,7 +164,8 @@ def _fly_one(args: tuple) -> tuple[str, bool, str]:
     try:
         res = run_sim(object_name=obj, speed=speed, mode=spec_d["mode"], target=spec_d["target"],
                       keypoints=spec_d["keypoints"], model=spec_d["model"], seed=seed, out=path, overwrite=True,
-                      render_threads=threads)
+                      render_threads=threads, config=(spec_d.get("config") or {}).get("path"),
+                      gripper_states=(spec_d.get("gripper_states") or {}).get("path"))
         return path, res.success, res.reason
     except Exception as exc:  # one broken flight must not stop the campaign; it is reported, not logged
         return path, False, f"error: {type(exc).__name__}: {exc}"
@@ -160,8 +173,12 @@ def _fly_one(args: tuple) -> tuple[str, bool, str]:
 
 def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target: str = "static",
                  keypoints: str = "oracle", model: str | pathlib.Path | None = None, jobs: int = 1,
-                 out: str | pathlib.Path = "campaign", seed: int = 0, overwrite: bool = False) -> CampaignResult:
+                 out: str | pathlib.Path = "campaign", seed: int = 0, overwrite: bool = False,
+                 config: str | pathlib.Path | None = None,
+                 gripper_states: str | pathlib.Path | None = None) -> CampaignResult:
     """Fly ``trials`` seeded missions for every object and speed (``jobs`` processes).
+
+    ``config`` and ``gripper_states`` are as for :func:`run_sim` and apply to every flight.
 
     Resumable: an existing ``out`` made with the same parameters is continued
     (flights already there are kept); different parameters need ``overwrite``.
@@ -184,7 +201,10 @@ def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target
             raise FlightInputError(f"campaign: speed {s} m/s outside (0, 4]")
     if keypoints == "model" and model is None:
         raise FlightInputError("keypoints 'model' needs --model")
-    spec = CampaignSpec(objects, speeds, int(trials), mode, target, keypoints, str(model) if model else None, int(seed))
+    _check_flight_files(config, gripper_states)
+    spec = CampaignSpec(objects, speeds, int(trials), mode, target, keypoints, str(model) if model else None, int(seed),
+                        str(pathlib.Path(config).resolve()) if config else None,
+                        str(pathlib.Path(gripper_states).resolve()) if gripper_states else None)
     out = pathlib.Path(out)
     _prepare_campaign_dir(out, spec, overwrite)
 
@@ -210,6 +230,18 @@ def run_campaign(objects, speeds, trials: int = 10, mode: str = "vision", target
                     errors[path] = reason
     result = summarise(out, spec, errors)
     return CampaignResult(result.out, result.table_md, result.successes, result.reasons, len(todo), skipped)
+
+
+def _check_flight_files(config, gripper_states) -> None:
+    """Read the config and gripper-state files once, up front: a bad one is one clear error, not a campaign
+    of failed flights."""
+    from .gripper_states import load_gripper_states
+    from .mission.sim_flight import load_sim_file_config
+
+    if config is not None:
+        load_sim_file_config(pathlib.Path(config))
+    if gripper_states is not None:
+        load_gripper_states(pathlib.Path(gripper_states))
 
 
 def _prepare_campaign_dir(out: pathlib.Path, spec: CampaignSpec, overwrite: bool) -> None:

@@ -55,6 +55,9 @@ def register(app: typer.Typer) -> None:
         model: pathlib.Path = typer.Option(None, "--model", help="Exported keypoint model for --keypoints model."),
         jobs: int = typer.Option(1, "--jobs", help="Flights in parallel (processes)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the first trial (trial k uses seed + k)."),
+        config: pathlib.Path = typer.Option(None, "--config", help="YAML with mission:/sim: overrides, for every flight."),
+        gripper_states: pathlib.Path = typer.Option(None, "--gripper-states",
+                                                    help="Winch angles per state (from `fly gripper optimize`)."),
         overwrite: bool = typer.Option(False, "--overwrite", help="Start over when the folder holds another campaign."),
     ) -> None:
         """Fly objects x speeds x trials simulated missions (resumable); prints the success table.
@@ -65,7 +68,8 @@ def register(app: typer.Typer) -> None:
 
         kp = keypoints or ("model" if model is not None else "oracle")
         res = run_campaign(parse_list(objects), parse_floats(speeds, what="--speeds"), trials=trials, mode=mode,
-                           target=target, keypoints=kp, model=model, jobs=jobs, out=out, seed=seed, overwrite=overwrite)
+                           target=target, keypoints=kp, model=model, jobs=jobs, out=out, seed=seed, overwrite=overwrite,
+                           config=config, gripper_states=gripper_states)
         console.print(res.table_md, markup=False, highlight=False)
         console.print(f"{res.flown_now} flights flown now, {res.skipped} already there", markup=False)
         print_outputs("campaign", {"table": out / "table.md", "summary": out / "summary.csv", "flights": out / "flights"})

@@ -71,7 +71,8 @@ class SimFlightSpec:
     gripper_states: pathlib.Path | None = None  # winch angles per state (None: the shipped, FEM-optimised file)
 
 
-def _load_file_config(path: pathlib.Path | None) -> SimFileConfig:
+def load_sim_file_config(path: pathlib.Path | None) -> SimFileConfig:
+    """The ``--config`` YAML of a simulated flight (defaults when ``None``); errors name file and field."""
     if path is None:
         return SimFileConfig()
     data = read_yaml(path) or {}
@@ -155,7 +156,7 @@ def fly_simulated(spec: SimFlightSpec, out: pathlib.Path, overwrite: bool = Fals
     from ..campaign import MissionOutcome
 
     wall0 = time.perf_counter()
-    fc = _load_file_config(spec.config)
+    fc = load_sim_file_config(spec.config)
     obj = load_object(spec.object_name)
     faults = from_dict(spec.faults, SimFaults, source="faults")
     ss = np.random.SeedSequence(spec.seed)
@@ -256,4 +257,4 @@ def _metadata(spec, fc, res: MissionResult, gripper: SimGripper, world: SimWorld
     }
 
 
-__all__ = ["SimFileConfig", "SimFlightSpec", "fly_simulated"]
+__all__ = ["SimFileConfig", "SimFlightSpec", "fly_simulated", "load_sim_file_config"]

@@ -4,7 +4,7 @@ import pytest
 
 from fly.campaign import CampaignSpec, format_table
 from fly.mission.config import GeofenceConfig, MissionConfig
-from fly.mission.sim_flight import _load_file_config
+from fly.mission.sim_flight import load_sim_file_config
 from softdrone_core.errors import ConfigError
 
 
@@ -12,7 +12,7 @@ def test_config_file_overrides_mission_and_sim_defaults(tmp_path):
     p = tmp_path / "c.yaml"
     p.write_text("mission:\n  approach: {impulse_enabled: false, hover_s: 1.0}\n  observation: {converge_radius_m: 0.8}\n"
                  "sim:\n  physics_rate_hz: 1000.0\n")
-    cfg = _load_file_config(p)
+    cfg = load_sim_file_config(p)
     assert cfg.mission.approach.impulse_enabled is False and cfg.mission.approach.hover_s == 1.0
     assert cfg.mission.observation.converge_radius_m == 0.8 and cfg.sim.physics_rate_hz == 1000.0
     assert cfg.mission.observation.converge_timeout_s == MissionConfig().observation.converge_timeout_s
@@ -22,7 +22,7 @@ def test_misspelt_config_key_is_rejected_with_file_and_field(tmp_path):
     p = tmp_path / "c.yaml"
     p.write_text("mission:\n  approach: {impluse_enabled: false}\n")
     with pytest.raises(ConfigError, match=r"c\.yaml.*impluse_enabled"):
-        _load_file_config(p)
+        load_sim_file_config(p)
 
 
 def test_paper_defaults_are_the_defaults():

@@ -101,3 +101,30 @@ def test_campaign_writes_the_table_and_resumes(tmp_path):
     assert again.flown_now == 0 and again.skipped == 2 and again.table_md == res.table_md
     with pytest.raises(FlightInputError, match="holds a campaign with other parameters"):
         run_campaign(["medkit"], [0.5], trials=1, mode="mocap", out=out)
+
+
+def test_campaign_flies_every_trial_with_the_given_config_and_gripper_states(tmp_path):
+    import shutil
+
+    from softdrone_core.errors import ConfigError
+
+    states = tmp_path / "states.yaml"
+    shutil.copy("sample_data/gripper_states.yaml", states)
+    cfg = tmp_path / "m.yaml"
+    cfg.write_text("mission:\n  log_rate_hz: 25.0\n")
+    out = tmp_path / "c"
+    res = run_campaign(["medkit"], [0.5], trials=1, mode="mocap", out=out, config=cfg, gripper_states=states)
+    assert res.flown_now == 1
+    meta = fl.read_metadata(out / "flights" / "medkit_0.50mps_trial00")
+    assert meta["gripper_states"] == str(states.resolve()) and meta["config"]["mission"]["log_rate_hz"] == 25.0
+    # the same files resume; a changed gripper file would mix two set-ups in one table
+    assert run_campaign(["medkit"], [0.5], trials=1, mode="mocap", out=out, config=cfg,
+                        gripper_states=states).skipped == 1
+    states.write_text(states.read_text().replace("drum_radius_m: 0.01", "drum_radius_m: 0.011"))
+    with pytest.raises(FlightInputError, match="other parameters"):
+        run_campaign(["medkit"], [0.5], trials=1, mode="mocap", out=out, config=cfg, gripper_states=states)
+    # a bad config is one error before any flight, not a table of failed flights
+    cfg.write_text("mission:\n  log_rate_hz: fast\n")
+    with pytest.raises(ConfigError, match="log_rate_hz"):
+        run_campaign(["medkit"], [0.5], trials=1, mode="mocap", out=tmp_path / "d", config=cfg)
+    assert not (tmp_path / "d").exists()
