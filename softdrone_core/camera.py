@@ -16,6 +16,8 @@ import numpy as np
 from .config import from_dict, read_yaml
 from .transforms import SE3
 
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
+
 
 @dataclass(frozen=True)
 class PinholeCamera:
@@ -98,7 +100,10 @@ class PinholeCamera:
         """Distorted pixels (N, 2) -> normalised image coordinates (N, 2) (x/z, y/z)."""
         uv = np.atleast_2d(np.asarray(uv_px, dtype=float))
         if self.has_distortion:
-            return cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, self.dist).reshape(-1, 2)
+            # iterate to convergence: OpenCV's default of 5 fixed-point iterations leaves pixel-level errors
+            # near the corners of strongly distorted lenses
+            return cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, self.dist, None, None,
+                                       criteria=_UNDISTORT_CRITERIA).reshape(-1, 2)
         return np.stack([(uv[:, 0] - self.cx) / self.fx, (uv[:, 1] - self.cy) / self.fy], axis=1)
 
     def backproject(self, uv_px: np.ndarray, depth_m: np.ndarray | float) -> np.ndarray:

@@ -29,6 +29,15 @@ def test_backproject_inverts_project(cam, rng):
     assert np.abs(back - p).max() < 1e-6
 
 
+def test_backproject_inverts_a_strongly_distorted_lens_out_to_the_corners(rng):
+    # a wide lens (k1 -0.35): OpenCV's default 5 undistortion iterations are off by > 1 px in the corners
+    wide = PinholeCamera(1280, 720, 600.0, 600.0, 640.0, 360.0, (-0.35, 0.15, 0.001, -0.001, -0.03))
+    xy = rng.uniform([-1.0, -0.55], [1.0, 0.55], (500, 2))
+    p = np.c_[xy, np.ones(len(xy))]
+    uv, _ = wide.project(p)
+    assert np.abs(wide.undistort_px(uv) - xy).max() * wide.fx < 1e-3  # px
+
+
 def test_points_behind_camera_are_nan(cam):
     uv, front = cam.project(np.array([[0, 0, -1.0], [0, 0, 1.0]]))
     assert not front[0] and np.isnan(uv[0]).all() and front[1]
