@@ -15,7 +15,7 @@ import numpy as np
 
 from softdrone_core.bag_read import IMAGE, RawImage, depth_mm_to_m
 from softdrone_core.camera import PinholeCamera, PixelMap
-from softdrone_core.coco import bbox_from_keypoints
+from softdrone_core.coco import keypoint_annotation
 from softdrone_core.errors import AnnotateInputError
 from softdrone_core.transforms import SE3
 
@@ -176,17 +176,6 @@ class ExportStats:
             self.timings[k] = self.timings.get(k, 0.0) + v
 
 
-def coco_keypoints(uv_px: np.ndarray, vis: np.ndarray) -> list:
-    """COCO ``[x, y, v, ...]``: v=0 entries carry x=y=0 (the COCO convention)."""
-    kps: list = []
-    for (u, v), vv in zip(uv_px, vis):
-        if vv > 0 and np.isfinite(u) and np.isfinite(v):
-            kps += [round(float(u), 3), round(float(v), 3), int(vv)]
-        else:
-            kps += [0.0, 0.0, 0]
-    return kps
-
-
 def export_batch(batch: ExportBatch) -> tuple[list[tuple[dict, dict]], ExportStats]:
     """Write the batch's images; returns (COCO image, COCO annotation) pairs in order and stats."""
     import pathlib
@@ -247,16 +236,10 @@ def export_batch(batch: ExportBatch) -> tuple[list[tuple[dict, dict]], ExportSta
             cv2.imwrite(str(root / d_rel), mm, [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP])
             image["depth_file"] = d_rel
             image["depth_stamp_ns"] = int(it.depth.stamp_ns)
-        kps = coco_keypoints(uv_out, vis)
-        vis_eff = np.array(kps[2::3])
-        bbox = bbox_from_keypoints(uv_out, vis_eff, out_cam.width, out_cam.height)
-        ann = {"id": it.image_id, "image_id": it.image_id, "category_id": 1, "keypoints": kps,
-               "num_keypoints": int((vis_eff > 0).sum()), "bbox": bbox, "area": float(bbox[2] * bbox[3]), "iscrowd": 0,
-               "T_cam_board": np.round(it.T_cam_board, 8).tolist(), "board_rms_px": round(float(it.board_rms_px), 4)}
-        if T_bo is not None:
-            T_co = T_cb @ T_bo
-            ann["T_cam_object"] = np.round(T_co.matrix(), 8).tolist()
-            ann["distance_m"] = float(np.linalg.norm(T_co.t))
+        T_co = T_cb @ T_bo if T_bo is not None else None
+        ann = keypoint_annotation(it.image_id, it.image_id, uv_out, vis, out_cam.width, out_cam.height, T_co)
+        ann["T_cam_board"] = np.round(it.T_cam_board, 8).tolist()
+        ann["board_rms_px"] = round(float(it.board_rms_px), 4)
         results.append((image, ann))
         _add(t, "write", t0)
     return results, st

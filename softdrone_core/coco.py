@@ -48,6 +48,27 @@ def bbox_from_keypoints(uv_px: np.ndarray, vis: np.ndarray, width: int, height: 
     return [float(x0), float(y0), float(x1 - x0), float(y1 - y0)]
 
 
+def keypoint_annotation(ann_id: int, image_id: int, uv_px: np.ndarray, visibility: np.ndarray, width: int,
+                        height: int, T_cam_object: SE3 | None = None) -> dict:
+    """One COCO keypoint annotation (category 1): ``keypoints`` as ``[x, y, v, ...]`` with v=0 entries at
+    x=y=0 (the COCO convention; a non-finite pixel counts as v=0), ``bbox`` around the labelled ones, and,
+    with ``T_cam_object``, the object pose in the camera optical frame and its distance (m)."""
+    kps: list = []
+    for (u, v), vv in zip(np.asarray(uv_px, dtype=float), np.asarray(visibility, dtype=int)):
+        if vv > 0 and np.isfinite(u) and np.isfinite(v):
+            kps += [round(float(u), 3), round(float(v), 3), int(vv)]
+        else:
+            kps += [0.0, 0.0, 0]
+    vis_eff = np.array(kps[2::3])
+    bbox = bbox_from_keypoints(uv_px, vis_eff, width, height)
+    ann = {"id": int(ann_id), "image_id": int(image_id), "category_id": 1, "keypoints": kps,
+           "num_keypoints": int((vis_eff > 0).sum()), "bbox": bbox, "area": float(bbox[2] * bbox[3]), "iscrowd": 0}
+    if T_cam_object is not None:
+        ann["T_cam_object"] = np.round(T_cam_object.matrix(), 8).tolist()
+        ann["distance_m"] = float(np.linalg.norm(T_cam_object.t))
+    return ann
+
+
 def oks_sigmas(num_keypoints: int, sigma: float = 0.05) -> np.ndarray:
     """Per-keypoint OKS sigmas for COCOeval (pycocotools defaults to the 17 person sigmas).
 
@@ -113,22 +134,7 @@ class CocoDatasetWriter:
             (self.root / "depth" / split).mkdir(parents=True, exist_ok=True)
             cv2.imwrite(str(self.root / d_rel), np.asarray(depth_mm, dtype=np.uint16))
             image["depth_file"] = d_rel
-        kps = []
-        for (u, v), vv in zip(uv, vis):
-            if vv > 0 and np.isfinite(u) and np.isfinite(v):
-                kps += [round(float(u), 3), round(float(v), 3), int(vv)]
-            else:
-                kps += [0.0, 0.0, 0]
-        vis_eff = np.array(kps[2::3])
-        bbox = bbox_from_keypoints(uv, vis_eff, w, h)
-        ann = {
-            "id": sum(len(v) for v in self._anns.values()) + 1, "image_id": image_id, "category_id": 1,
-            "keypoints": kps, "num_keypoints": int((vis_eff > 0).sum()), "bbox": bbox,
-            "area": float(bbox[2] * bbox[3]), "iscrowd": 0,
-        }
-        if T_cam_object is not None:
-            ann["T_cam_object"] = np.round(T_cam_object.matrix(), 8).tolist()
-            ann["distance_m"] = float(np.linalg.norm(T_cam_object.t))
+        ann = keypoint_annotation(sum(len(v) for v in self._anns.values()) + 1, image_id, uv, vis, w, h, T_cam_object)
         if extra:
             ann.update(extra)
         self._images[split].append(image)
