@@ -12,13 +12,14 @@ Topics (RealSense naming, depth aligned to colour, stamps equal): colour
 ``.../compressedDepth`` (image_transport compressedDepth PNG); CameraInfo on
 ``/camera/color/camera_info`` and ``/camera/aligned_depth_to_color/camera_info``;
 the true camera pose as ``geometry_msgs/PoseStamped`` on ``/synth/camera_pose``
-(frame ``world``).
+and the target's on ``/synth/target_pose`` (as a lab's motion capture would give
+them; frame ``world``).
 
 Sidecar schema ``softdrone.synth/1`` (JSON; poses are 4x4 row-major matrices,
 metres; pixels 0-based, OpenCV centre convention)::
 
     schema, object (name), bag (file/dir name inside OUT), format, compressed, seed, fps,
-    topics {color, depth, camera_info, pose},
+    topics {color, depth, camera_info, pose, target_pose},
     camera {name, width, height, fx, fy, cx, cy, distortion, depth_min_m, depth_max_m},
     depth_noise {sigma_k_per_m, ...}          # sigma_z = sigma_k_per_m * z^2 (m)
     board {cols, rows, square_m, margin_m},   # inner corners; board frame as OpenCV
@@ -58,6 +59,7 @@ from softdrone_core.transforms import SE3, interpolate
 SCHEMA = "softdrone.synth/1"
 LABELS_SCHEMA = "softdrone.labels/1"
 POSE_TOPIC = "/synth/camera_pose"
+TARGET_POSE_TOPIC = "/synth/target_pose"
 FPS = 30.0  # D455 colour stream rate
 T0_NS = 1_700_000_000_000_000_000  # first stamp (an arbitrary wall-clock time, as a real recording has)
 
@@ -171,6 +173,7 @@ def run_synth(out: str | pathlib.Path, object_name: str = "medkit", board: tuple
                 f = renderer.render(cam, poses[k], rng, noise=True, lighting=light, blur_from=blur_from)
                 w.write_camera_frame(stamp, f.rgb, f.depth_mm, cam, topics, compressed, jpeg_quality)
                 w.write_pose(POSE_TOPIC, stamp, poses[k])
+                w.write_pose(TARGET_POSE_TOPIC, stamp, T_wo)
                 records.append(_frame_record(k, stamp, f))
                 if coco is not None:
                     split = "val" if val_every > 0 and k % val_every == val_every - 1 else "train"
@@ -183,7 +186,8 @@ def run_synth(out: str | pathlib.Path, object_name: str = "medkit", board: tuple
         doc = {
             "schema": SCHEMA, "object": obj.name, "bag": bag.name, "format": fmt, "compressed": bool(compressed),
             "seed": int(seed), "fps": FPS,
-            "topics": {"color": topics.color, "depth": topics.depth, "camera_info": topics.camera_info, "pose": POSE_TOPIC},
+            "topics": {"color": topics.color, "depth": topics.depth, "camera_info": topics.camera_info, "pose": POSE_TOPIC,
+                       "target_pose": TARGET_POSE_TOPIC},
             "camera": cam.to_dict(),
             "depth_noise": {k: getattr(scene.depth_noise, k) for k in scene.depth_noise.__dataclass_fields__},
             "board": {"cols": scene.board.cols, "rows": scene.board.rows, "square_m": scene.board.square_m,

@@ -18,6 +18,9 @@ def register(app: typer.Typer) -> None:
         model: pathlib.Path = typer.Option(None, "--model", help="Exported keypoint model (model.json or its run dir)."),
         oracle: pathlib.Path = typer.Option(None, "--oracle", help="Use oracle keypoints from this ground-truth sidecar (truth.json)."),
         truth: pathlib.Path = typer.Option(None, "--truth", help="Ground-truth sidecar for error reporting with --model."),
+        truth_topic: str = typer.Option(None, "--truth-topic",
+                                        help="Target motion-capture pose topic for error reporting with --model "
+                                             "(same world frame as the camera poses)."),
         pixel_noise: float = typer.Option(1.0, "--pixel-noise", help="Oracle: keypoint pixel noise (px, 1 sigma)."),
         dropout: float = typer.Option(0.0, "--dropout", help="Oracle: probability a keypoint is missed."),
         outlier_rate: float = typer.Option(0.0, "--outlier-rate", help="Oracle: probability a detection is an outlier."),
@@ -43,7 +46,7 @@ def register(app: typer.Typer) -> None:
                                 "seed": seed}, OracleConfig, source="--pixel-noise/--dropout/--outlier-rate")
         opts = PerceiveOptions(color_topic=color_topic, depth_topic=depth_topic, pose_topic=pose_topic,
                                overlay_every=overlay_every, max_frames=max_frames, oracle=oracle_cfg, backend=backend,
-                               flight_log=flight_log)
+                               flight_log=flight_log, truth_topic=truth_topic)
         out_dir = out if out is not None else bag.parent / f"{bag.stem}_perceive"
         res = run_perceive(bag, out_dir, object_name, model=model, oracle=oracle, truth=truth, options=opts,
                            overwrite=overwrite)

@@ -6,7 +6,10 @@ Inputs: any rosbag ``bag_read`` reads; the pose of the camera comes from
 ``/synth/camera_pose`` (geometry_msgs/PoseStamped, ``T_world_camera``), or, when
 the bag has neither, the camera frame itself is the world. Ground truth is the
 renderer's sidecar (``truth.json``, schema ``softdrone.synth/1``:
-``T_world_object`` and per-frame ``T_world_cam``).
+``T_world_object`` and per-frame ``T_world_cam``) or a motion-capture pose topic of
+the target in the bag (``truth_topic``: PoseStamped / Odometry in the same world
+frame as the camera poses, interpolated to each frame; frames in a mocap gap get no
+error rather than a guessed one).
 
 Outputs in ``OUT``: ``estimates.csv`` (one row per colour frame: measurement,
 smoothed estimate, status - the estimator's, or ``no_pose`` where odometry does not
@@ -58,11 +61,21 @@ DISTANCE_BIN_M = 0.25
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class GroundTruth:
-    """The sidecar's target pose (static scene) and per-frame camera poses by stamp."""
+    """The target's true pose in the world frame of the replayed camera poses: the sidecar's (a static
+    scene, with its per-frame camera poses by stamp) or a motion-capture topic of the bag (``object_track``,
+    interpolated by stamp; a moving target is fine)."""
 
-    T_world_object: SE3
+    T_world_object: SE3 | None
     camera_poses: dict[int, SE3]
     object_name: str
+    object_track: PoseTrack | None = None
+    max_gap_ns: int = 100_000_000  # a motion-capture gap longer than this has no truth (never interpolated across)
+
+    def object_pose(self, stamp_ns: int) -> SE3 | None:
+        """``T_world_object`` at ``stamp_ns``; None where the motion capture has no pose."""
+        if self.object_track is not None:
+            return self.object_track.at(stamp_ns, self.max_gap_ns)
+        return self.T_world_object
 
 
 def load_ground_truth(path: str | pathlib.Path) -> GroundTruth:
@@ -92,7 +105,7 @@ class PoseTrack:
     stamps_ns: np.ndarray
     poses: list[SE3]
     topic: str
-    kind: str                 # "body" (odometry) or "camera"
+    kind: str                 # "body" (odometry), "camera" or "target" (motion capture of the target)
 
     def at(self, stamp_ns: int, max_gap_ns: int = 100_000_000) -> SE3 | None:
         """The pose at ``stamp_ns``, None outside the track or across a gap over ``max_gap_ns``."""
@@ -256,6 +269,7 @@ class PerceiveOptions:
     oracle: OracleConfig = field(default_factory=OracleConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     backend: str = "onnxruntime"               # model runtime: onnxruntime | torch
+    truth_topic: str | None = None             # target motion-capture pose topic (same world as the pose topic)
     flight_log: bool = True                    # also write OUT/flight/ (softdrone.flight/1: MCAP bag + flight.yaml)
 
 
@@ -297,6 +311,8 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
     check_output(out, overwrite)
     obj = load_object(object_name)
     gt_path = oracle if oracle is not None else truth
+    if opts.truth_topic is not None and truth is not None:
+        raise FlightInputError("give one ground truth for the errors: --truth SIDECAR or --truth-topic TOPIC")
     gt = load_ground_truth(gt_path) if gt_path is not None else None
     if gt is not None and gt.object_name and gt.object_name != obj.name:
         raise FlightInputError(f"sidecar {gt_path} is for object '{gt.object_name}', not '{obj.name}'")
@@ -313,6 +329,15 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
         raise FlightInputError(f"{bag}: no CameraInfo topic; give --camera-info-topic")
     camera = read_camera_info(bag, info)
     track_ = find_pose_track(bag, topics, opts.pose_topic)
+    if opts.truth_topic is not None:
+        if opts.truth_topic not in {t.topic for t in topics}:
+            raise FlightInputError(f"{bag}: no topic '{opts.truth_topic}' (--truth-topic); "
+                                   f"topics: {', '.join(sorted(t.topic for t in topics))}")
+        if track_ is None:
+            raise FlightInputError(f"{bag}: --truth-topic needs camera poses in the same world frame "
+                                   f"(an odometry or camera-pose topic; give --pose-topic)")
+        # the errors are against the motion capture; an oracle still draws its keypoints from its sidecar
+        gt = GroundTruth(None, {}, obj.name, read_pose_track(bag, opts.truth_topic, "target"))
     if track_ is not None and track_.kind == "body":
         mounts = load_drone().cameras
         if opts.mount not in mounts:
@@ -322,7 +347,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
         T_body_camera = SE3.identity()   # the track is the camera pose (or there is none: camera = world)
     est = TargetEstimator(obj, source, T_body_camera, opts.estimator)
 
-    n = measured = no_pose = 0
+    n = measured = no_pose = no_truth = 0
     proc_s = 0.0
     t0_ns: int | None = None
     err_rows: list[dict] = []
@@ -364,10 +389,13 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                 if on_frame is not None:
                     on_frame(e)
                 T_world_cam = T_wb @ T_body_camera
+                T_world_true = gt.object_pose(stamp_ns) if gt is not None else None
                 if log is not None:
-                    _log_frame(log, t_s, T_wb, rec, e, gt)
-                if gt is not None:
-                    err_rows.append(_errors(gt, T_world_cam, rec, e, stamp_ns))
+                    _log_frame(log, t_s, T_wb, rec, e, T_world_true)
+                if T_world_true is not None:
+                    err_rows.append(_errors(T_world_true, T_world_cam, rec, e, stamp_ns))
+                elif gt is not None:
+                    no_truth += 1  # a motion-capture dropout: no error for this frame, never a guessed one
                 if overlay_dir is not None and n % opts.overlay_every == 0:
                     T_cam_est = T_world_cam.inverse() @ e.T_world_object if e is not None else None
                     kp = est.last_keypoints
@@ -393,6 +421,10 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
             "frames": n, "frames_without_pose": no_pose, "measured": measured,
             "processing_rate_hz": None if not np.isfinite(rate) else round(rate, 2),   # estimator only
             "replay_rate_hz": round(n / loop_s, 2) if loop_s > 0 else None,   # with decoding, overlays, I/O
+            "truth": None if gt is None else {
+                "source": "topic" if gt.object_track is not None else "sidecar",
+                "topic": opts.truth_topic, "sidecar": None if gt.object_track is not None else str(gt_path),
+                "frames_without_truth": no_truth},
             "errors_vs_distance": errors, "options": _plain(asdict(opts)),
         }
         write_json(tmp / "summary.json", summary)
@@ -405,7 +437,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
 
 
 def _log_frame(log: FlightLogWriter, t_s: float, T_wb: SE3, rec: MeasurementRecord, e: TargetEstimate | None,
-               gt: GroundTruth | None) -> None:
+               T_world_true: SE3 | None) -> None:
     """Odometry, measurement, estimate and truth of one frame in the flight-log topics (ROS covariances)."""
     log.odometry(t_s, T_wb.t, T_wb.quat_wxyz(), (0.0, 0.0, 0.0))
     if rec.T_world_object is not None:
@@ -414,13 +446,13 @@ def _log_frame(log: FlightLogWriter, t_s: float, T_wb: SE3, rec: MeasurementReco
     if e is not None:
         T = e.T_world_object
         log.target_estimate(t_s, T.t, T.quat_wxyz(), e.v_world, e.omega_world, ros_pose_covariance(T, e.covariance))
-    if gt is not None:
-        log.target_ground_truth(t_s, gt.T_world_object.t, gt.T_world_object.quat_wxyz())
+    if T_world_true is not None:
+        log.target_ground_truth(t_s, T_world_true.t, T_world_true.quat_wxyz())
 
 
-def _errors(gt: GroundTruth, T_world_cam: SE3, rec: MeasurementRecord, e: TargetEstimate | None,
+def _errors(T_world_true: SE3, T_world_cam: SE3, rec: MeasurementRecord, e: TargetEstimate | None,
             stamp_ns: int) -> dict:
-    T_cam_true = T_world_cam.inverse() @ gt.T_world_object
+    T_cam_true = T_world_cam.inverse() @ T_world_true
     row: dict = {"stamp_ns": stamp_ns, "distance_m": round(float(np.linalg.norm(T_cam_true.t)), 4),
                  "status": rec.status, "meas_t_err_m": None, "meas_r_err_deg": None,
                  "est_t_err_m": None, "est_r_err_deg": None}
@@ -428,7 +460,7 @@ def _errors(gt: GroundTruth, T_world_cam: SE3, rec: MeasurementRecord, e: Target
         dt, dr = rec.T_cam_object.distance_to(T_cam_true)
         row["meas_t_err_m"], row["meas_r_err_deg"] = round(dt, 5), round(float(np.degrees(dr)), 3)
     if e is not None:
-        dt, dr = e.T_world_object.distance_to(gt.T_world_object)
+        dt, dr = e.T_world_object.distance_to(T_world_true)
         row["est_t_err_m"], row["est_r_err_deg"] = round(dt, 5), round(float(np.degrees(dr)), 3)
     return row
 

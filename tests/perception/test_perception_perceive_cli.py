@@ -75,3 +75,53 @@ def test_pose_track_interpolates_and_refuses_gaps():
     mid = track.at(5)
     assert np.allclose(mid.t, [0.5, 0, 0]) and mid.yaw() == pytest.approx(0.1)
     assert track.at(500_000_000) is None and track.at(-1) is None and track.at(10) is not None
+
+
+def _with_mocap_dropout(src_bag, dst_bag, topic: str, drop_from: int, drop_to: int):
+    """A copy of ``src_bag`` whose ``topic`` misses its messages ``drop_from..drop_to-1`` (a mocap dropout)."""
+    from rosbags.highlevel import AnyReader
+
+    from softdrone_core.bag_write import BagWriter
+
+    k = 0
+    with AnyReader([src_bag]) as reader, BagWriter(dst_bag, "ros1") as w:
+        for conn, t_ns, raw in reader.messages():
+            if conn.topic == topic:
+                k += 1
+                if drop_from <= k - 1 < drop_to:
+                    continue
+            w.write_msg(conn.topic, conn.msgtype, reader.deserialize(raw, conn.msgtype), t_ns)
+
+
+def test_errors_against_the_targets_motion_capture_topic_match_the_sidecars(cli, synth, tmp_path):
+    def errors(*args):
+        out = tmp_path / f"p{len(list(tmp_path.iterdir()))}"
+        code, _, err = cli("fly", "perceive", *args, "--object", "medkit", "--oracle", synth.sidecar,
+                           "--overlay-every", "0", "--out", out)
+        assert code == 0, err
+        return list(csv.DictReader(open(out / "errors.csv"))), json.loads((out / "summary.json").read_text())
+
+    by_sidecar, _ = errors(synth.bag)
+    by_topic, summary = errors(synth.bag, "--truth-topic", "/synth/target_pose")
+    assert summary["truth"] == {"source": "topic", "topic": "/synth/target_pose", "sidecar": None,
+                                "frames_without_truth": 0}
+    assert len(by_topic) == len(by_sidecar) == 8
+    for a, b in zip(by_sidecar, by_topic):
+        for key in ("distance_m", "meas_t_err_m", "est_t_err_m", "est_r_err_deg"):
+            assert (a[key] == b[key] == "") or float(a[key]) == pytest.approx(float(b[key]), abs=1e-4), key
+
+    # frames 3-5 of the target's motion capture are missing: those frames get no error, not an interpolated one
+    gappy = tmp_path / "gappy.bag"
+    _with_mocap_dropout(synth.bag, gappy, "/synth/target_pose", 2, 6)
+    rows, summary = errors(gappy, "--truth-topic", "/synth/target_pose")
+    assert summary["truth"]["frames_without_truth"] == 4 and len(rows) == 4
+
+
+def test_truth_topic_bad_input_is_one_clear_error(cli, synth, tmp_path):
+    code, _, err = cli("fly", "perceive", synth.bag, "--oracle", synth.sidecar, "--truth-topic", "/mocap/nope",
+                       "--out", tmp_path / "a")
+    assert code == 2 and "/mocap/nope" in err and "/synth/target_pose" in err
+    code, _, err = cli("fly", "perceive", synth.bag, "--oracle", synth.sidecar, "--truth", synth.sidecar,
+                       "--truth-topic", "/synth/target_pose", "--out", tmp_path / "b")
+    assert code == 2 and "one ground truth" in err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
