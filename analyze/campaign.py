@@ -16,23 +16,48 @@ from softdrone_core.errors import AnalyzeInputError
 SUCCESS = "success"
 
 
+def is_replay(meta: dict) -> bool:
+    """A ``fly perceive`` replay folder: a flight log with no flight (no grasp, no speed)."""
+    return meta.get("mode") == "replay"
+
+
+def replay_refusal(path: pathlib.Path) -> str:
+    return (f"{path}: a `fly perceive` replay, not a flight (no grasp, no speed): its pose errors are in "
+            f"{path.parent / 'errors.csv'} and summary.json; `analyze drift` reads its odometry")
+
+
 def find_flights(inputs: list[pathlib.Path]) -> list[pathlib.Path]:
-    """Flight folders among ``inputs`` (each a flight folder or a folder containing flight folders), sorted."""
+    """Flight folders among ``inputs`` (each a flight folder or a folder containing flight folders), sorted.
+
+    A ``fly perceive`` replay given by name is refused with the reason; inside a searched folder it is
+    passed over (it is not a flight)."""
     found: list[pathlib.Path] = []
     for p in map(pathlib.Path, inputs):
         if not p.exists():
             raise AnalyzeInputError(f"input not found: {p}")
         if flightlog.is_flight_dir(p):
+            if is_replay(_metadata(p)):
+                raise AnalyzeInputError(replay_refusal(p))
             found.append(p)
             continue
         if not p.is_dir():
             raise AnalyzeInputError(f"{p}: not a flight folder or a campaign folder")
-        inner = sorted(c for c in p.rglob(flightlog.METADATA_FILE) if flightlog.is_flight_dir(c.parent)
+        inner = sorted(c.parent for c in p.rglob(flightlog.METADATA_FILE) if flightlog.is_flight_dir(c.parent)
                        and not any(part.startswith(".") for part in c.parent.relative_to(p).parts))
-        if not inner:
-            raise AnalyzeInputError(f"{p}: no flight folders in it (a flight folder has {flightlog.METADATA_FILE} and bag/)")
-        found.extend(c.parent for c in inner)
+        flights = [c for c in inner if not is_replay(_metadata(c))]
+        if not flights:
+            replays = f" ({len(inner)} `fly perceive` replay(s), which are not flights)" if inner else ""
+            raise AnalyzeInputError(f"{p}: no flight folders in it{replays} "
+                                    f"(a flight folder has {flightlog.METADATA_FILE} and bag/)")
+        found.extend(flights)
     return sorted(dict.fromkeys(found))
+
+
+def _metadata(path: pathlib.Path) -> dict:
+    try:
+        return flightlog.read_metadata(path)
+    except flightlog.FlightLogError as exc:
+        raise AnalyzeInputError(str(exc)) from None
 
 
 def flight_key(meta: dict) -> tuple[str, float, str]:

@@ -82,6 +82,10 @@ class LogData:
         return traj
 
     def require_setpoints(self) -> Setpoints:
+        if (self.setpoints is None or len(self.setpoints) == 0) and self.kind == "flight":
+            # a flight log declares every topic: name the empty ones rather than list them as present
+            raise LogReadError(f"{self.path}: its setpoint topics ({', '.join(_SETPOINT_SOURCES[self.kind])}) "
+                               f"hold no messages")
         if self.setpoints is None or len(self.setpoints) == 0:
             raise LogReadError(
                 f"{self.path}: no setpoints (looked for {', '.join(_SETPOINT_SOURCES[self.kind])}); "

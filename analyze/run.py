@@ -15,6 +15,7 @@ from softdrone_core.errors import AnalyzeInputError
 from softdrone_core.io import check_output, write_json
 
 from .bounds import ErrorBounds, GripperDimensions, error_bounds
+from .campaign import is_replay, replay_refusal
 from .clock import estimate_clock_offset
 from .drift import MAX_DIFF_S, WINDOW_S, DriftResult, compute_drift
 from .flight import FlightAnalysis, analyze_log, object_dimensions
@@ -129,6 +130,8 @@ def run_tracking(inputs: list[pathlib.Path], *, against: str = ESTIMATE, t_grasp
     for path in inputs:
         p, name = split_spec(path)
         log = load_log(p, setpoint_topic=setpoint_topic)
+        if is_replay(log.metadata):
+            raise AnalyzeInputError(replay_refusal(pathlib.Path(p)))
         sp = log.require_setpoints()
         actual = log.trajectory(name or against)
         t_g = _grasp_or_peak(log, t_grasp_s, notes)
@@ -158,6 +161,8 @@ def run_pose(inputs: list[pathlib.Path], t_plan_s: float | None = None) -> list[
         t_g = _grasp_from([log])
         est = log.trajectories.get(ESTIMATE) or log.trajectories.get(GROUND_TRUTH)
         if t_g is None:
+            if is_replay(log.metadata):
+                raise AnalyzeInputError(replay_refusal(pathlib.Path(p)))
             raise AnalyzeInputError(f"{p}: no grasp event: the grasp frame needs the direction of flight at the grasp")
         R_wg = R_world_grasp(t_g, log.setpoints, est)
         out.append((p, pose_error_of_log(log, R_wg, t_plan_s)))

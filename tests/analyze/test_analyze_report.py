@@ -2,6 +2,7 @@
 
 import json
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -148,3 +149,39 @@ def test_cli_bad_inputs_exit_2_with_one_line(cli, tmp_path):
     (tmp_path / "x.dat").write_text("?")
     code, _, err = cli("analyze", "drift", "--ref", tmp_path / "x.dat", "--est", tmp_path / "x.dat")
     assert code == 2 and "unknown log type" in err and len(err.strip().splitlines()) == 1
+
+
+def _replay_folder(path):
+    """What `fly perceive` leaves in OUT/flight: odometry and target estimates, no flight."""
+    from softdrone_core import flightlog as fl
+
+    with fl.FlightLogWriter(path) as log:
+        for i in range(20):
+            log.odometry(i / 30, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+            log.target_estimate(i / 30, [1.0, 0.0, 0.75], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        log.finish({"producer": "fly perceive", "mode": "replay", "object": "medkit", "outcome": "none",
+                    "reason": "perception replay, no flight"})
+
+
+def test_a_perceive_replay_is_refused_by_name_and_passed_over_in_a_folder(cli, campaign, tmp_path):
+    import shutil
+
+    _replay_folder(tmp_path / "perc" / "flight")
+    for cmd in (("pose",), ("tracking",), ("report", "--out", str(tmp_path / "r1"))):
+        code, _, err = cli("analyze", cmd[0], tmp_path / "perc" / "flight", *cmd[1:])
+        assert code == 2 and "`fly perceive` replay, not a flight" in err and "errors.csv" in err, (cmd, err)
+    code, _, err = cli("analyze", "report", tmp_path / "perc", "--out", tmp_path / "r2")
+    assert code == 2 and "no flight folders" in err and "1 `fly perceive` replay" in err
+    # a results folder holding flights and a replay: the report covers the flights
+    shutil.copytree(campaign / "f0", tmp_path / "perc" / "f0")
+    code, out, err = cli("analyze", "report", tmp_path / "perc", "--out", tmp_path / "r3")
+    assert code == 0, err
+    s = json.loads((tmp_path / "r3" / "summary.json").read_text())
+    assert [pathlib.Path(f["path"]).name for f in s["flights"]] == ["f0"]
+    assert not (tmp_path / "r1").exists() and not (tmp_path / "r2").exists()
+
+
+def test_tracking_on_a_flight_whose_setpoint_topics_are_empty_says_so(cli, tmp_path):
+    write_flight(tmp_path / "f", with_setpoints=False)
+    code, _, err = cli("analyze", "tracking", tmp_path / "f")
+    assert code == 2 and "/setpoint/pose" in err and "hold no messages" in err, err
