@@ -44,6 +44,12 @@ def register(app: typer.Typer) -> None:
                                           help="Forward a pose to PX4: none | replay:BAG#TOPIC[:vio|mocap] "
                                                "(VIO as ODOMETRY, mocap as ATT_POS_MOCAP)."),
         camera: str = typer.Option("none", "--camera", help="none | realsense | replay:BAG (for --target-source model)"),
+        target_motion: str = typer.Option("static", "--target-motion",
+                                          help="Move the oracle / mocap virtual target: static | linear | turntable."),
+        target_speed: Optional[float] = typer.Option(None, "--target-speed",
+                                                     help="Linear walker / turntable speed (m/s; default 0.15 / 0.08)."),
+        track_target: bool = typer.Option(False, "--track-target",
+                                          help="Keep estimating the target through the approach (a moving target)."),
         arm: bool = typer.Option(False, "--arm", help="Allow arming the vehicle (required for every MAVLink vehicle, fly sim-vehicle included)."),
         config: Optional[pathlib.Path] = typer.Option(None, "--config", help="Mission YAML (mission:, px4: sections)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the observation point and the oracle's noise."),
@@ -63,7 +69,8 @@ def register(app: typer.Typer) -> None:
         res = run_px4_mission(connect, object_name=object_name, speed=speed, target_source=target_source,
                               target_pose=pose, model=model, gripper=gripper, camera=camera, allow_arm=arm,
                               config=config, seed=seed, out=out, overwrite=overwrite, gripper_states=gripper_states,
-                              external_pose=external_pose,
+                              external_pose=external_pose, target_motion=target_motion, target_speed=target_speed,
+                              track_target=track_target,
                               say=lambda s: console.print(s, highlight=False))
         console.print("success" if res.success else f"failure: {res.reason}", highlight=False)
         console.print(f"flight log: {res.log_dir}")

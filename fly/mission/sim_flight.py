@@ -24,7 +24,7 @@ from softdrone_core.transforms import SE3
 
 from ..gripper_states import load_gripper_states
 from ..sim import SimConfig, SimWorld, SurfaceConfig
-from ..sim.targets import make_target
+from ..sim.targets import LINEAR_WALK_START_S, make_target
 from ..sim_vehicle import MocapTargetTracker, SimCamera, SimFaults, SimGripper, SimVehicle
 from .config import MissionConfig
 from .machine import GraspMission, MissionResult, TargetPrior
@@ -37,7 +37,6 @@ QUADRUPED_BACK_M = 0.5  # ours: the target rides on a quadruped's back (paper: S
 PRIOR_SIGMA_M = 0.15  # ours: how well the operator knows where the target is
 PRIOR_SIGMA_YAW_DEG = 10.0
 START_DISTANCE_M = (3.0, 4.0)  # ours: drone start from the target on the floor
-LINEAR_WALK_START_S = 5.0  # ours: the quadruped starts walking after the drone's take-off
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,10 @@ source:
 * ``mocap`` - the target's pose from motion capture. No mocap client ships yet, so the pose is
   ``--target-pose`` with motion-capture noise (mm); this is stated in the flight metadata.
 
+The oracle's and the mocap's virtual target may move (``--target-motion linear|turntable``, the
+paper's walking quadruped and turntable); the mission then keeps estimating it through the approach,
+as it does for a real moving target with ``--track-target``.
+
 Before arming, a pre-flight check lists link, estimate, battery, gripper, camera and config;
 any failure stops the mission on the ground. ``allow_arm`` (``--arm``) is required to arm.
 """
@@ -21,7 +25,6 @@ from __future__ import annotations
 import math
 import pathlib
 import time
-from types import SimpleNamespace
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -42,6 +45,7 @@ from ..mission.config import MissionConfig
 from ..mission.machine import GraspMission, TargetPrior
 from ..mission.planning import MinSnapGraspPlanner
 from ..mission.recorder import MissionRecorder
+from ..sim.targets import LINEAR_WALK_START_S, TARGET_KINDS, make_target
 from .external_pose import ExternalPoseForwarder, ReplayPoseSource, parse_external_pose
 from .vehicle import Geofence, Px4Config, Px4Vehicle
 
@@ -114,15 +118,16 @@ class _ReportedPose:
         self.ground_truth = vehicle.state
 
 
-def make_camera(spec: str, vehicle: Px4Vehicle, T_world_target: SE3 | None, cam_model, T_body_camera: SE3,
-                rate_hz: float, rng) -> Camera:
+def make_camera(spec: str, vehicle: Px4Vehicle, target_pose: Callable[[float], SE3] | None, cam_model,
+                T_body_camera: SE3, rate_hz: float, rng) -> Camera:
+    """The mission's camera: ``none``/``oracle`` (a virtual target, ``target_pose(t)`` = T_world_target at flight
+    time t, seen from the vehicle's reported pose), ``realsense`` or ``replay:BAG``."""
     if spec in ("none", "oracle"):
         from ..sim_vehicle import SimCamera
 
-        if T_world_target is None:
+        if target_pose is None:
             raise FlightInputError("the oracle target source needs --target-pose X,Y,Z,YAW")
-        return SimCamera(_ReportedPose(vehicle), cam_model, T_body_camera, lambda t: T_world_target, rate_hz,
-                         None, rng)
+        return SimCamera(_ReportedPose(vehicle), cam_model, T_body_camera, target_pose, rate_hz, None, rng)
     if spec == "realsense":
         from ..hardware.camera_realsense import RealSenseCamera
 
@@ -210,8 +215,14 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
                     camera: str = "none", allow_arm: bool = False, config: pathlib.Path | None = None, seed: int = 0,
                     out: pathlib.Path = pathlib.Path("flight"), overwrite: bool = False,
                     say: Callable[[str], None] = print, connect_timeout_s: float = 30.0,
-                    gripper_states: pathlib.Path | None = None, external_pose: str = "none") -> MissionOutcome:
-    """Connect, pre-flight check, fly the grasp mission on PX4, write the flight log; the outcome."""
+                    gripper_states: pathlib.Path | None = None, external_pose: str = "none",
+                    target_motion: str = "static", target_speed: float | None = None,
+                    track_target: bool = False) -> MissionOutcome:
+    """Connect, pre-flight check, fly the grasp mission on PX4, write the flight log; the outcome.
+
+    ``target_motion`` (static, linear, turntable; ``target_speed`` m/s) moves the oracle's / mocap's
+    simulated target from ``target_pose``; ``track_target`` keeps estimating the target through the
+    approach (implied by a moving simulated target; give it for a real moving target seen by the model)."""
     if target_source not in TARGET_SOURCES:
         raise FlightInputError(f"--target-source: unknown '{target_source}'; choose one of {', '.join(TARGET_SOURCES)}")
     if not (isinstance(speed, (int, float)) and 0 < speed <= 4.0):
@@ -220,6 +231,13 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
         raise FlightInputError("--target-pose X,Y,Z,YAW is required (the virtual target, or the prior of a real one)")
     if target_source == "model" and (model is None or camera in ("none", "oracle")):
         raise FlightInputError("--target-source model needs --model MODEL.json and --camera realsense|replay:BAG")
+    if target_motion not in TARGET_KINDS:
+        raise FlightInputError(f"--target-motion: unknown '{target_motion}'; choose one of {', '.join(TARGET_KINDS)}")
+    if target_motion != "static" and target_source == "model":
+        raise FlightInputError("--target-motion moves the simulated target of the oracle / mocap sources; "
+                               "a real moving target seen by the model needs --track-target")
+    if target_speed is not None and not 0.0 <= target_speed <= 1.0:
+        raise FlightInputError(f"--target-speed: expected 0-1 m/s, got {target_speed}")
     out = pathlib.Path(out)
     check_output(out, overwrite)
     cfg = _load(config)
@@ -242,7 +260,8 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
             forwarder = ExternalPoseForwarder(vehicle, ext_source, ext[2]).start()
             say(f"forwarding {ext[2]} poses from {ext[0]}#{ext[1]}")
         return fly_mission(vehicle, grip, obj, float(speed), target_source, T_world_target, model, camera, cfg, seed,
-                           out, overwrite, say, allow_arm=allow_arm, label=connect)
+                           out, overwrite, say, allow_arm=allow_arm, label=connect, target_motion=target_motion,
+                           target_speed=target_speed, track_target=track_target)
     finally:
         if forwarder is not None:
             forwarder.stop()
@@ -254,23 +273,29 @@ def run_px4_mission(connect: str, object_name: str = "medkit", speed: float = 0.
 
 def fly_mission(vehicle, grip: Gripper, obj, speed: float, target_source: str, T_world_target: SE3, model, camera: str,
                 cfg: Px4MissionFile, seed: int, out: pathlib.Path, overwrite: bool, say: Callable[[str], None],
-                allow_arm: bool = True, label: str = "") -> MissionOutcome:
-    """Pre-flight check, then the grasp mission on any connected :class:`fly.interfaces.Vehicle`, logged to ``out``."""
+                allow_arm: bool = True, label: str = "", target_motion: str = "static",
+                target_speed: float | None = None, track_target: bool = False) -> MissionOutcome:
+    """Pre-flight check, then the grasp mission on any connected :class:`fly.interfaces.Vehicle`, logged to ``out``.
+
+    The simulated target (oracle / mocap sources) starts at ``T_world_target`` and follows ``target_motion``
+    on the vehicle's flight clock; the linear walker starts walking 5 s after the mission starts."""
     wall0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     r_mission, r_cam, r_perc = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
     mount = load_drone().cameras["front"]
+    t_start = vehicle.now() + (LINEAR_WALK_START_S if target_motion == "linear" else 0.0)
+    motion = make_target(target_motion, T_world_target, speed_m_s=target_speed, t_start_s=t_start)
+    track_target = track_target or target_motion != "static"
     cam = None
     if target_source == "mocap":
         from ..sim_vehicle import MocapTargetTracker
 
-        still = SimpleNamespace(v_world=np.zeros(3), omega_world=np.zeros(3))
-        tracker = MocapTargetTracker(lambda t: T_world_target, lambda t: still, r_perc)
+        tracker = MocapTargetTracker(motion.pose, motion.state, r_perc)
     else:
         from ..perception.estimator import TargetEstimator
         from ..perception.keypoint_sources import create_source
 
-        cam = make_camera("none" if target_source == "oracle" else camera, vehicle, T_world_target,
+        cam = make_camera("none" if target_source == "oracle" else camera, vehicle, motion.pose,
                           mount.camera, mount.T_body_camera, cfg.camera_rate_hz, r_cam)
         source = (create_source("model", obj, path=model) if target_source == "model"
                   else create_source("oracle", obj, seed=int(rng.integers(1 << 31))))
@@ -287,10 +312,10 @@ def fly_mission(vehicle, grip: Gripper, obj, speed: float, target_source: str, T
     planner = MinSnapGraspPlanner(obj.grasp_axis, cfg.mission.grasp_offset_m)
     with FlightLogWriter(out, overwrite=overwrite) as log:
         rec = MissionRecorder(log, cfg.mission.log_rate_hz,
-                              target_truth=(lambda t: T_world_target) if target_source != "model" else None)
+                              target_truth=motion.pose if target_source != "model" else None)
         mission = GraspMission(vehicle, grip, tracker, planner, obj,
                                TargetPrior(T_world_target.t, T_world_target.yaw()), float(speed), cfg.mission, camera=cam,
-                               recorder=rec, rng=r_mission, track_target=False)
+                               recorder=rec, rng=r_mission, track_target=track_target)
         say(f"flying: {obj.name} at {speed:g} m/s, target source {target_source}")
         res = mission.run()
         success = res.completed and res.t_close_s is not None
@@ -310,6 +335,8 @@ def fly_mission(vehicle, grip: Gripper, obj, speed: float, target_source: str, T
                       "t_grasp_planned_s": res.t_grasp_planned_s, "t_grasp_s": res.t_close_s,
                       "t_end_s": res.t_end_s},
             "target_pose": {"p_world": [float(c) for c in T_world_target.t], "yaw_rad": T_world_target.yaw()},
+            "target_motion": {"kind": target_motion, "speed_m_s": target_speed,
+                              "simulated": target_source != "model", "tracked": track_target},
             "target_at_plan": None if res.target_at_plan is None else {
                 "p_world": [float(c) for c in res.target_at_plan.t], "yaw_rad": res.target_at_plan.yaw()},
             "grasp_point_at_close": None if res.grasp_point_at_close is None else [

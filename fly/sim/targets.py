@@ -112,6 +112,7 @@ class TurntableTarget:
 
 
 TARGET_KINDS = ("static", "linear", "turntable")
+LINEAR_WALK_START_S = 5.0  # ours: the quadruped starts walking after the drone's take-off
 
 
 def make_target(kind: str, T_world_object: SE3, *, speed_m_s: float | None = None, rng: np.random.Generator | None = None,

@@ -144,3 +144,36 @@ def test_a_second_geofence_in_the_px4_section_is_refused(tmp_path):
     cfg.write_text("px4:\n  geofence:\n    max_speed_m_s: 9.0\n")
     with pytest.raises(ConfigError, match="px4.geofence"):
         _load(cfg)
+
+
+@pytest.mark.parametrize("motion", ["linear", "turntable"])
+def test_a_moving_virtual_target_is_tracked_and_grasped_where_it_is_at_the_close(motion, tmp_path):
+    from fly.sim.targets import LINEAR_WALK_START_S, make_target
+
+    def fly(track: bool, name: str):
+        world = SimWorld()
+        res = fly_mission(SimVehicle(world), VirtualGripper(load_gripper_states()), load_object("medkit"), 0.5,
+                          "oracle", SE3.from_yaw(TARGET[3], TARGET[:3]), None, "none", Px4MissionFile(), 3,
+                          tmp_path / name, False, _silent, target_motion=motion, track_target=track)
+        meta = read_flight(tmp_path / name).metadata
+        t_close = meta["times"]["t_grasp_s"]
+        truth = make_target(motion, SE3.from_yaw(TARGET[3], TARGET[:3]),
+                            t_start_s=LINEAR_WALK_START_S if motion == "linear" else 0.0).pose(t_close)
+        miss = np.subtract(meta["grasp_point_at_close"][:2], truth.t[:2])  # horizontal: the grasp point is above
+        return res, meta, float(np.linalg.norm(miss)), truth
+
+    res, meta, miss, truth = fly(False, "tracked")  # a moving target implies tracking
+    assert res.success, res.reason
+    assert meta["target_motion"] == {"kind": motion, "speed_m_s": None, "simulated": True, "tracked": True}
+    moved = np.linalg.norm(truth.t[:2] - np.array(TARGET[:2]))
+    assert moved > 0.5 and miss < 0.05, (moved, miss)  # it went far; the gripper closed over it anyway
+
+
+def test_target_motion_bad_input_exits_2(cli, tmp_path):
+    code, out, err = cli("fly", "mission", "--connect", "udpin:127.0.0.1:1", "--target-pose", "1,0,0.75,0",
+                         "--target-motion", "zigzag", "--out", str(tmp_path / "f"))
+    assert code == 2 and "--target-motion" in (out + err) and "turntable" in (out + err)
+    code, out, err = cli("fly", "mission", "--connect", "udpin:127.0.0.1:1", "--target-pose", "1,0,0.75,0",
+                         "--target-source", "model", "--model", "m.json", "--camera", "realsense",
+                         "--target-motion", "linear", "--out", str(tmp_path / "g"))
+    assert code == 2 and "--track-target" in (out + err)
