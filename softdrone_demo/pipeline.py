@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import pathlib
 import shutil
 import time
@@ -127,11 +128,13 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
     def fly():
         from fly.campaign import run_sim
 
-        med = _metrics(ctx["eval"]).get("median_error_px")
+        m = _metrics(ctx["eval"])
+        med = m.get("median_error_px")
         use_model = med is not None and med <= MODEL_MAX_MEDIAN_PX
+        why = (f"val median error {med:.1f} px > {MODEL_MAX_MEDIAN_PX} px" if med is not None else
+               f"it detected no keypoints on the validation images (detection rate {m.get('detection_rate', 0.0):.2f})")
         note = (f"keypoints from the trained detector (val median error {med:.1f} px)" if use_model else
-                f"keypoints from the oracle: the {train_minutes:g}-minute CPU detector is too weak to fly "
-                f"(val median error {med if med is None else round(med, 1)} px > {MODEL_MAX_MEDIAN_PX} px); "
+                f"keypoints from the oracle: the {train_minutes:g}-minute CPU detector is too weak to fly ({why}); "
                 "train longer (softdrone train fit) and pass --model to fly sim")
         r = run_sim(object_name=DEMO_OBJECT, speed=DEMO_SPEED_M_S, mode="vision",
                     keypoints="model" if use_model else "oracle",
@@ -235,10 +238,12 @@ def annotation_error_px(dataset: pathlib.Path, sidecar: pathlib.Path) -> dict | 
 
 
 def _metrics(ev: Any) -> dict[str, float]:
-    """The few evaluation figures the demo prints (whatever the evaluator reports under these names)."""
+    """The few evaluation figures the demo prints (whatever the evaluator reports under these names); an
+    undefined one (a median error with nothing detected) is left out rather than printed as nan."""
     m = getattr(ev, "metrics", ev if isinstance(ev, dict) else {})
-    keep = ("AP", "oks_ap", "pck", "median_error_px", "mean_error_px")
-    return {k: round(float(v), 3) for k, v in (m or {}).items() if k in keep and isinstance(v, (int, float))}
+    keep = ("AP", "oks_ap", "detection_rate", "pck", "median_error_px", "mean_error_px")
+    return {k: round(float(v), 3) for k, v in (m or {}).items()
+            if k in keep and isinstance(v, (int, float)) and math.isfinite(v)}
 
 
 def load_summary(path: pathlib.Path) -> dict:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import logging
+import math
 import os
 import pathlib
 import shutil
@@ -383,8 +384,10 @@ def _fit(dataset, out: pathlib.Path, cfg: TrainConfig, resume: bool, overwrite: 
             if epoch % cfg.checkpoint_every == 0:
                 save_checkpoint(ck / f"epoch_{epoch:03d}.pt", weights)
             _write_metrics(metrics_csv, rows)
-            log.info("epoch %d/%d: train loss %.4g, val loss %.4g, val median %.1f px, detection rate %.2f, %.1f img/s",
-                     epoch, cfg.epochs, rows[-1]["train_loss"], v, vm["val_median_px"], vm["val_detection_rate"],
+            med = vm["val_median_px"]
+            log.info("epoch %d/%d: train loss %.4g, val loss %.4g, val median %s, detection rate %.2f, %.1f img/s",
+                     epoch, cfg.epochs, rows[-1]["train_loss"], v,
+                     f"{med:.1f} px" if math.isfinite(med) else "- (nothing detected)", vm["val_detection_rate"],
                      rows[-1]["images_per_s"])
         best = min(best, v)
         if stopped_by_time:

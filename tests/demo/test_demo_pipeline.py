@@ -45,3 +45,11 @@ def test_overwrite_never_deletes_a_folder_that_is_not_a_demo_output(tmp_path):
 def test_labelled_frames_are_spread_over_the_sweep():
     assert _spread(80, 3) == [20, 40, 59]
     assert len(set(_spread(30, 3))) == 3
+
+
+def test_undefined_detector_errors_are_left_out_not_printed_as_nan():
+    from softdrone_demo.pipeline import _metrics
+
+    nothing_detected = {"median_error_px": float("nan"), "mean_error_px": float("nan"), "detection_rate": 0.0,
+                        "pck": 0.0, "images": 12}
+    assert _metrics(nothing_detected) == {"detection_rate": 0.0, "pck": 0.0}
