@@ -26,6 +26,8 @@ def register(app: typer.Typer) -> None:
         outlier_rate: float = typer.Option(0.0, "--outlier-rate", help="Oracle: probability a detection is an outlier."),
         seed: int = typer.Option(0, "--seed", help="Oracle: random seed."),
         pose_topic: str = typer.Option(None, "--pose-topic", help="Odometry or camera-pose topic (default: guessed)."),
+        pose_time_offset: float = typer.Option(0.0, "--pose-time-offset",
+                                               help="Seconds added to the pose and truth stamps (camera clock - pose clock)."),
         color_topic: str = typer.Option(None, "--color-topic", help="Colour topic (default: guessed)."),
         depth_topic: str = typer.Option(None, "--depth-topic", help="Aligned depth topic (default: guessed)."),
         overlay_every: int = typer.Option(1, "--overlay-every", help="Write every n-th overlay PNG (0: none)."),
@@ -46,7 +48,8 @@ def register(app: typer.Typer) -> None:
                                 "seed": seed}, OracleConfig, source="--pixel-noise/--dropout/--outlier-rate")
         opts = PerceiveOptions(color_topic=color_topic, depth_topic=depth_topic, pose_topic=pose_topic,
                                overlay_every=overlay_every, max_frames=max_frames, oracle=oracle_cfg, backend=backend,
-                               flight_log=flight_log, truth_topic=truth_topic)
+                               flight_log=flight_log, truth_topic=truth_topic,
+                               pose_time_offset_s=pose_time_offset)
         out_dir = out if out is not None else bag.parent / f"{bag.stem}_perceive"
         res = run_perceive(bag, out_dir, object_name, model=model, oracle=oracle, truth=truth, options=opts,
                            overwrite=overwrite)

@@ -26,9 +26,10 @@ from __future__ import annotations
 import contextlib
 import csv
 import json
+import math
 import pathlib
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Callable
 
 import cv2
@@ -116,6 +117,15 @@ class PoseTrack:
         if j == 0 or j == len(s) or s[j] - s[j - 1] > max_gap_ns:
             return None
         return interpolate(self.poses[j - 1], self.poses[j], float((stamp_ns - s[j - 1]) / (s[j] - s[j - 1])))
+
+
+def _shifted(track: PoseTrack | None, offset_s: float) -> PoseTrack | None:
+    """``track`` on the camera's clock: its stamps plus ``offset_s``."""
+    if track is None or offset_s == 0.0:
+        return track
+    if not math.isfinite(offset_s):
+        raise FlightInputError(f"--pose-time-offset: expected a number of seconds, got {offset_s}")
+    return replace(track, stamps_ns=track.stamps_ns + int(round(offset_s * 1e9)))
 
 
 def _pose_of(msg: Any) -> SE3:
@@ -270,6 +280,7 @@ class PerceiveOptions:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     backend: str = "onnxruntime"               # model runtime: onnxruntime | torch
     truth_topic: str | None = None             # target motion-capture pose topic (same world as the pose topic)
+    pose_time_offset_s: float = 0.0            # added to the pose (and truth) stamps: camera clock - pose clock
     flight_log: bool = True                    # also write OUT/flight/ (softdrone.flight/1: MCAP bag + flight.yaml)
 
 
@@ -328,7 +339,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
     if info is None:
         raise FlightInputError(f"{bag}: no CameraInfo topic; give --camera-info-topic")
     camera = read_camera_info(bag, info)
-    track_ = find_pose_track(bag, topics, opts.pose_topic)
+    track_ = _shifted(find_pose_track(bag, topics, opts.pose_topic), opts.pose_time_offset_s)
     if opts.truth_topic is not None:
         if opts.truth_topic not in {t.topic for t in topics}:
             raise FlightInputError(f"{bag}: no topic '{opts.truth_topic}' (--truth-topic); "
@@ -337,7 +348,8 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
             raise FlightInputError(f"{bag}: --truth-topic needs camera poses in the same world frame "
                                    f"(an odometry or camera-pose topic; give --pose-topic)")
         # the errors are against the motion capture; an oracle still draws its keypoints from its sidecar
-        gt = GroundTruth(None, {}, obj.name, read_pose_track(bag, opts.truth_topic, "target"))
+        gt = GroundTruth(None, {}, obj.name, _shifted(read_pose_track(bag, opts.truth_topic, "target"),
+                                                      opts.pose_time_offset_s))
     if track_ is not None and track_.kind == "body":
         mounts = load_drone().cameras
         if opts.mount not in mounts:
@@ -348,6 +360,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
     est = TargetEstimator(obj, source, T_body_camera, opts.estimator)
 
     n = measured = no_pose = no_truth = 0
+    first_ns: int | None = None
     proc_s = 0.0
     t0_ns: int | None = None
     err_rows: list[dict] = []
@@ -366,6 +379,7 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                     break
                 stamp_ns = c_raw.stamp_ns
                 t0_ns = stamp_ns if t0_ns is None else t0_ns
+                first_ns = stamp_ns if first_ns is None else min(first_ns, stamp_ns)
                 t_s = (stamp_ns - t0_ns) * 1e-9
                 rgb = c_raw.decode()
                 depth_m = d_raw.decode() if d_raw is not None else None
@@ -404,6 +418,13 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                                        rec.T_cam_object, T_cam_est, text)
                     cv2.imwrite(str(overlay_dir / f"{n:06d}.png"), img)
                 n += 1
+        if track_ is not None and n > 0 and no_pose == n:
+            # not one frame inside the pose track: on a recorded bag that is a clock offset, not a dropout
+            gap_s = (first_ns - (track_.stamps_ns[0] if first_ns < track_.stamps_ns[0] else track_.stamps_ns[-1])) * 1e-9
+            raise FlightInputError(
+                f"{bag}: the pose topic {track_.topic} covers none of the {n} colour frames (the first frame is "
+                f"{gap_s:+.3f} s from the pose track's {'start' if gap_s < 0 else 'end'}); if the two clocks differ, "
+                f"pass --pose-time-offset SECONDS (camera clock - pose clock)")
         errors = error_table(err_rows)
         if err_rows:
             with open(tmp / "errors.csv", "w", newline="") as fh:

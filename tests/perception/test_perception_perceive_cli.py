@@ -77,20 +77,25 @@ def test_pose_track_interpolates_and_refuses_gaps():
     assert track.at(500_000_000) is None and track.at(-1) is None and track.at(10) is not None
 
 
-def _with_mocap_dropout(src_bag, dst_bag, topic: str, drop_from: int, drop_to: int):
-    """A copy of ``src_bag`` whose ``topic`` misses its messages ``drop_from..drop_to-1`` (a mocap dropout)."""
+def _rewrite_bag(src_bag, dst_bag, drop=None, shift_s=None):
+    """A copy of ``src_bag`` without ``drop[topic]`` (message indices: a mocap dropout) and with the header stamps
+    of ``shift_s[topic]`` moved by that many seconds (another clock)."""
     from rosbags.highlevel import AnyReader
 
     from softdrone_core.bag_write import BagWriter
 
-    k = 0
+    drop, shift_s = drop or {}, shift_s or {}
+    seen: dict[str, int] = {}
     with AnyReader([src_bag]) as reader, BagWriter(dst_bag, "ros1") as w:
         for conn, t_ns, raw in reader.messages():
-            if conn.topic == topic:
-                k += 1
-                if drop_from <= k - 1 < drop_to:
-                    continue
-            w.write_msg(conn.topic, conn.msgtype, reader.deserialize(raw, conn.msgtype), t_ns)
+            k = seen[conn.topic] = seen.get(conn.topic, -1) + 1
+            if k in drop.get(conn.topic, ()):
+                continue
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic in shift_s:
+                ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec + int(shift_s[conn.topic] * 1e9)
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            w.write_msg(conn.topic, conn.msgtype, msg, t_ns)
 
 
 def test_errors_against_the_targets_motion_capture_topic_match_the_sidecars(cli, synth, tmp_path):
@@ -112,7 +117,7 @@ def test_errors_against_the_targets_motion_capture_topic_match_the_sidecars(cli,
 
     # frames 3-5 of the target's motion capture are missing: those frames get no error, not an interpolated one
     gappy = tmp_path / "gappy.bag"
-    _with_mocap_dropout(synth.bag, gappy, "/synth/target_pose", 2, 6)
+    _rewrite_bag(synth.bag, gappy, drop={"/synth/target_pose": range(2, 6)})
     rows, summary = errors(gappy, "--truth-topic", "/synth/target_pose")
     assert summary["truth"]["frames_without_truth"] == 4 and len(rows) == 4
 
@@ -125,3 +130,22 @@ def test_truth_topic_bad_input_is_one_clear_error(cli, synth, tmp_path):
                        "--truth-topic", "/synth/target_pose", "--out", tmp_path / "b")
     assert code == 2 and "one ground truth" in err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_a_pose_clock_offset_is_named_with_the_fix_and_the_fix_restores_the_errors(cli, synth, tmp_path):
+    # the camera-pose and mocap topics on a clock 5 s ahead of the camera's (e.g. recorded on another computer)
+    shifted = tmp_path / "shifted.bag"
+    _rewrite_bag(synth.bag, shifted, shift_s={"/synth/camera_pose": 5.0, "/synth/target_pose": 5.0})
+    args = ("--object", "medkit", "--oracle", synth.sidecar, "--truth-topic", "/synth/target_pose",
+            "--overlay-every", "0")
+    code, _, err = cli("fly", "perceive", shifted, *args, "--out", tmp_path / "bad")
+    assert code == 2 and "covers none of the 8 colour frames" in err and "-5.000 s" in err
+    assert "--pose-time-offset" in err and not (tmp_path / "bad").exists()
+    code, _, err = cli("fly", "perceive", shifted, *args, "--pose-time-offset", "-5", "--out", tmp_path / "ok")
+    assert code == 0, err
+    code, _, err = cli("fly", "perceive", synth.bag, *args, "--out", tmp_path / "ref")
+    assert code == 0, err
+    fixed = list(csv.DictReader(open(tmp_path / "ok" / "errors.csv")))
+    ref = list(csv.DictReader(open(tmp_path / "ref" / "errors.csv")))
+    assert len(fixed) == len(ref) == 8
+    assert [r["est_t_err_m"] for r in fixed] == [r["est_t_err_m"] for r in ref]
