@@ -126,6 +126,7 @@ class VehicleHealth:
     offboard_ok: bool = True  # vehicle accepts our setpoints (False: pilot took over / failsafe)
     failsafe: bool = False  # the autopilot runs its own failsafe
     messages: tuple[str, ...] = ()  # backend-specific detail, shown in the abort reason
+    silent_s: float = 0.0  # time since anything at all arrived from the autopilot (0 for in-process vehicles)
 
     def problems(self) -> list[str]:
         out = [name for name, ok in (("link lost", self.link_ok), ("estimate invalid", self.estimate_ok),

@@ -172,7 +172,12 @@ class GraspMission:
         if not st.is_finite():
             raise MissionAbort("vehicle estimate stale: not finite")
         if not st.position_valid or t - st.t_s > s.vehicle_estimate_stale_s:
-            raise MissionAbort(f"vehicle estimate stale: {t - st.t_s:.2f} s old (limit {s.vehicle_estimate_stale_s:.2f} s)")
+            age = t - st.t_s
+            silent = v.health().silent_s
+            if silent >= min(age, s.vehicle_estimate_stale_s):  # not only the estimate: nothing arrives at all
+                raise MissionAbort(f"link lost: nothing received from the vehicle for {silent:.2f} s "
+                                   f"(estimate {age:.2f} s old)")
+            raise MissionAbort(f"vehicle estimate stale: {age:.2f} s old (limit {s.vehicle_estimate_stale_s:.2f} s)")
         if self.phase is not Phase.TAKEOFF:
             face = outside_fence(st.p_world, self.cfg.geofence)
             if face is not None:

@@ -280,7 +280,8 @@ class Px4Vehicle:
         return VehicleHealth(link_ok=link_ok,
                              estimate_ok=self._position_fresh(),
                              battery_ok=self._battery >= self.cfg.min_battery_fraction,
-                             offboard_ok=offboard_ok, failsafe=failsafe, messages=tuple(msgs))
+                             offboard_ok=offboard_ok, failsafe=failsafe, messages=tuple(msgs),
+                             silent_s=max(0.0, now - self._rx_time))  # inf before the first message
 
     def close(self) -> None:
         self._stop.set()

@@ -18,6 +18,7 @@ from softdrone_core.transforms import SE3
 @dataclass
 class Faults:
     estimate_freeze_at_s: float | None = None  # vehicle estimate stops updating from this time
+    link_silent: bool = False  # ... because nothing arrives from the vehicle any more (the whole link)
     estimate_late_once_at_s: float | None = None  # one read at this time gets a 0.3 s old estimate (as after a
     #                                              process stall, before the receiver drained the link)
     failsafe_at_s: float | None = None
@@ -91,7 +92,10 @@ class KinematicVehicle:
 
     def health(self):
         f = self.faults.failsafe_at_s
-        return VehicleHealth(failsafe=f is not None and self.t >= f)
+        # a frozen estimate with the link silent since then: nothing arrives at all
+        silent = self.faults.link_silent and self.faults.estimate_freeze_at_s is not None
+        silent_s = max(0.0, self.t - self.faults.estimate_freeze_at_s) if silent else 0.0
+        return VehicleHealth(failsafe=f is not None and self.t >= f, silent_s=silent_s)
 
     def close(self):
         pass

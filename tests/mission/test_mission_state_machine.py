@@ -85,6 +85,15 @@ def test_vehicle_estimate_stale_mid_approach_aborts():
     assert res.landed and "closed" not in grip.history
 
 
+def test_a_stale_estimate_on_a_silent_link_is_reported_as_the_link_lost():
+    m0, _, _ = _mission()
+    t_plan = m0.run().t_plan_s
+    m, _, grip = _mission(faults=Faults(estimate_freeze_at_s=t_plan + 0.5, link_silent=True))
+    res = m.run()
+    assert res.phase == "execute" and res.reason.startswith("link lost: nothing received"), res.reason
+    assert res.landed and "closed" not in grip.history
+
+
 def test_one_late_estimate_read_that_is_fresh_a_control_period_later_does_not_abort():
     m0, _, _ = _mission()
     t_plan = m0.run().t_plan_s

@@ -73,8 +73,8 @@ def test_heartbeat_loss_mid_approach_aborts_and_the_vehicle_ends_held(link, tmp_
     threading.Thread(target=cut_link, daemon=True).start()
     res = run_px4_mission(f"udpin:127.0.0.1:{port}", target_pose=TARGET, allow_arm=True, out=tmp_path / "f",
                           config=_real_time_config(tmp_path, "abort_action: hold"), say=_silent)
-    # everything falls silent: the link counts as lost after 0.5 s, when the position estimate goes stale too
-    assert not res.success and ("link lost" in res.reason or "vehicle estimate stale" in res.reason), res.reason
+    # everything falls silent: whichever check trips first (estimate age, link silence), the reason is the link
+    assert not res.success and "link lost" in res.reason, res.reason
     assert read_flight(tmp_path / "f").outcome in ("failure", "aborted")
     time.sleep(1.5)
     assert sim.mode == "AUTO.LOITER" and sim.world.in_air  # PX4's offboard-loss action holds it
