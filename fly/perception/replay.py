@@ -419,8 +419,12 @@ def run_perceive(bag: str | pathlib.Path, out: str | pathlib.Path, object_name: 
                     cv2.imwrite(str(overlay_dir / f"{n:06d}.png"), img)
                 n += 1
         if track_ is not None and n > 0 and no_pose == n:
+            start, end = int(track_.stamps_ns[0]), int(track_.stamps_ns[-1])
+            if start <= first_ns <= end:
+                raise FlightInputError(f"{bag}: the pose topic {track_.topic} has a gap over 0.1 s at every one of "
+                                       f"the {n} colour frames; no frame has a camera pose")
             # not one frame inside the pose track: on a recorded bag that is a clock offset, not a dropout
-            gap_s = (first_ns - (track_.stamps_ns[0] if first_ns < track_.stamps_ns[0] else track_.stamps_ns[-1])) * 1e-9
+            gap_s = (first_ns - (start if first_ns < start else end)) * 1e-9
             raise FlightInputError(
                 f"{bag}: the pose topic {track_.topic} covers none of the {n} colour frames (the first frame is "
                 f"{gap_s:+.3f} s from the pose track's {'start' if gap_s < 0 else 'end'}); if the two clocks differ, "

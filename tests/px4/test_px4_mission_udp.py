@@ -146,14 +146,14 @@ def test_a_second_geofence_in_the_px4_section_is_refused(tmp_path):
         _load(cfg)
 
 
-@pytest.mark.parametrize("motion", ["linear", "turntable"])
-def test_a_moving_virtual_target_is_tracked_and_grasped_where_it_is_at_the_close(motion, tmp_path):
+@pytest.mark.parametrize("source,motion", [("oracle", "linear"), ("oracle", "turntable"), ("mocap", "linear")])
+def test_a_moving_virtual_target_is_tracked_and_grasped_where_it_is_at_the_close(source, motion, tmp_path):
     from fly.sim.targets import LINEAR_WALK_START_S, make_target
 
     def fly(track: bool, name: str):
         world = SimWorld()
         res = fly_mission(SimVehicle(world), VirtualGripper(load_gripper_states()), load_object("medkit"), 0.5,
-                          "oracle", SE3.from_yaw(TARGET[3], TARGET[:3]), None, "none", Px4MissionFile(), 3,
+                          source, SE3.from_yaw(TARGET[3], TARGET[:3]), None, "none", Px4MissionFile(), 3,
                           tmp_path / name, False, _silent, target_motion=motion, track_target=track)
         meta = read_flight(tmp_path / name).metadata
         t_close = meta["times"]["t_grasp_s"]
