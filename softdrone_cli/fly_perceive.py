@@ -19,8 +19,8 @@ def register(app: typer.Typer) -> None:
         oracle: pathlib.Path = typer.Option(None, "--oracle", help="Use oracle keypoints from this ground-truth sidecar (truth.json)."),
         truth: pathlib.Path = typer.Option(None, "--truth", help="Ground-truth sidecar for error reporting with --model."),
         truth_topic: str = typer.Option(None, "--truth-topic",
-                                        help="Target motion-capture pose topic for error reporting with --model "
-                                             "(same world frame as the camera poses)."),
+                                        help="Report errors against this motion-capture pose topic of the "
+                                             "target (same world frame as the camera poses)."),
         pixel_noise: float = typer.Option(1.0, "--pixel-noise", help="Oracle: keypoint pixel noise (px, 1 sigma)."),
         dropout: float = typer.Option(0.0, "--dropout", help="Oracle: probability a keypoint is missed."),
         outlier_rate: float = typer.Option(0.0, "--outlier-rate", help="Oracle: probability a detection is an outlier."),
