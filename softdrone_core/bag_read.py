@@ -456,6 +456,10 @@ def guess_topics(topics: Iterable[TopicInfo]) -> TopicGuess:
     return TopicGuess(color, depth, info)
 
 
+# OpenCV's radial-tangential models (RealSense publishes plumb_bob, or an empty model with zeros)
+SUPPORTED_DISTORTION_MODELS = ("plumb_bob", "rational_polynomial", "")
+
+
 def read_camera_info(path: str | pathlib.Path, topic: str) -> PinholeCamera:
     """The first CameraInfo message of ``topic`` as a PinholeCamera (plumb_bob / rational_polynomial)."""
     p = pathlib.Path(path)
@@ -464,6 +468,12 @@ def read_camera_info(path: str | pathlib.Path, topic: str) -> PinholeCamera:
         for _, _, msg in _messages(reader, conns, p):
             K = np.asarray(getattr(msg, "k", None) if hasattr(msg, "k") else msg.K, dtype=float).reshape(3, 3)
             d = [float(x) for x in np.asarray(msg.d if hasattr(msg, "d") else msg.D, dtype=float)]
+            model = str(getattr(msg, "distortion_model", "") or "")
+            if model not in SUPPORTED_DISTORTION_MODELS and any(d):
+                # a fisheye (equidistant) or other model read as plumb_bob would undistort every pixel wrongly
+                raise BagReadError(f"{p}: CameraInfo on '{topic}' uses the distortion model '{model}'; supported: "
+                                   f"{', '.join(SUPPORTED_DISTORTION_MODELS)} (calibrate the camera with "
+                                   f"`softdrone annotate calibrate` and pass the result, or rectify the images)")
             if len(d) not in (4, 5, 8, 12, 14):
                 d = (d + [0.0] * 5)[:5] if len(d) < 5 else d[:5]
             try:

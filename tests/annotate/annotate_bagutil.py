@@ -40,11 +40,11 @@ def compressed_msg(ts, stamp_ns: int, data: bytes, fmt: str, ros1: bool, frame_i
     return C(header=_header(ts, stamp_ns, frame_id, ros1), format=fmt, data=np.frombuffer(data, np.uint8).copy())
 
 
-def camera_info_msg(ts, stamp_ns: int, camera, ros1: bool):
+def camera_info_msg(ts, stamp_ns: int, camera, ros1: bool, distortion_model: str = "plumb_bob"):
     CI = ts.types["sensor_msgs/msg/CameraInfo"]
     ROI = ts.types["sensor_msgs/msg/RegionOfInterest"]
     kw = dict(header=_header(ts, stamp_ns, "camera", ros1), height=camera.height, width=camera.width,
-              distortion_model="plumb_bob", binning_x=0, binning_y=0,
+              distortion_model=distortion_model, binning_x=0, binning_y=0,
               roi=ROI(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
     K = camera.K.reshape(-1)
     P = np.concatenate([camera.K, np.zeros((3, 1))], axis=1).reshape(-1)

@@ -181,3 +181,14 @@ def test_depth_in_millimetres_skips_the_round_trip_through_metres():
     colour = br.RawImage("/c", 0, 1, 1, br.IMAGE, "cam", "rgb8", 40, 24, 120, False, np.zeros(24 * 120, np.uint8))
     with pytest.raises(br.BagReadError, match="colour images"):
         colour.decode_depth_mm()
+
+
+def test_a_fisheye_camera_info_is_refused_not_read_as_plumb_bob(tmp_path):
+    from dataclasses import replace
+
+    ts = bagutil._store(True)
+    cam = replace(load_camera(), distortion=(0.1, -0.02, 0.003, -0.001))  # equidistant k1..k4
+    bag = bagutil.write_bag(tmp_path / "f.bag", [(INFO, br.CAMERA_INFO, T0, bagutil.camera_info_msg(
+        ts, T0, cam, True, distortion_model="equidistant"))])
+    with pytest.raises(br.BagReadError, match="distortion model 'equidistant'.*annotate calibrate"):
+        br.read_camera_info(bag, INFO)
