@@ -61,11 +61,12 @@ def sim_vehicle_process():
                              f"udpout:127.0.0.1:{port}", "--boot-delay", "0.5", "--duration", "300"],
                             cwd=Path(__file__).resolve().parents[2], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    first = proc.stdout.readline()  # printed once the endpoint is open
-    if "sim-vehicle:" not in first:
-        proc.kill()
-        raise RuntimeError(f"fly sim-vehicle did not start: {first}{proc.stdout.read()}")
-    output: list[str] = [first]
+    output: list[str] = []
+    while not any("PX4-compatible simulator on" in ln for ln in output):  # printed once the endpoint is open
+        line = proc.stdout.readline()
+        if not line:  # it exited (warnings, if any, come first on the merged stream)
+            raise RuntimeError(f"fly sim-vehicle did not start: {''.join(output)}")
+        output.append(line)
 
     def stop() -> str:
         if proc.poll() is None:
