@@ -132,7 +132,7 @@ def run_demo(out: pathlib.Path, overwrite: bool = False, seed: int = 0, frames: 
         med = m.get("median_error_px")
         use_model = med is not None and med <= MODEL_MAX_MEDIAN_PX
         why = (f"val median error {med:.1f} px > {MODEL_MAX_MEDIAN_PX} px" if med is not None else
-               f"it detected no keypoints on the validation images (detection rate {m.get('detection_rate', 0.0):.2f})")
+               f"it detected no keypoints on the validation images, detection rate {m.get('detection_rate', 0.0):.2f}")
         note = (f"keypoints from the trained detector (val median error {med:.1f} px)" if use_model else
                 f"keypoints from the oracle: the {train_minutes:g}-minute CPU detector is too weak to fly ({why}); "
                 "train longer (softdrone train fit) and pass --model to fly sim")
