@@ -21,7 +21,7 @@ the same text; regenerate this page with `.venv/bin/python docs/gen_commands.py 
 The [README](../README.md) describes the workflow, and [formats.md](formats.md) describes the files.
 
 Global options, before or after the command: `--verbose` / `-v` (tracebacks and debug logs),
-`--help` / `-h`. Exit codes: 0 ok, 1 runtime failure (including a failed mission), 2 bad input.
+`--help` / `-h`; `softdrone --version` prints the version. Exit codes: 0 ok, 1 runtime failure (including a failed mission), 2 bad input.
 Every command that writes refuses an existing output unless `--overwrite` is given.
 
 An empty default means the option is off or unset. Options that take a list (`--labels`, `--format`,

@@ -40,8 +40,22 @@ demo.register(app)
 VERBOSE = {"on": False}
 
 
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            v = version("softdrone")
+        except PackageNotFoundError:  # run from a checkout that was never installed
+            v = "unknown (not installed)"
+        typer.echo(f"softdrone {v} (python {sys.version.split()[0]})")
+        raise typer.Exit(0)
+
+
 @app.callback()
-def _root(verbose: bool = typer.Option(False, "--verbose", "-v", help="Show tracebacks and debug logs.")) -> None:
+def _root(verbose: bool = typer.Option(False, "--verbose", "-v", help="Show tracebacks and debug logs."),
+          show_version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                            help="Print the version and exit.")) -> None:
     """Soft-drone aerial grasping toolchain."""
     if verbose:
         VERBOSE["on"] = True

@@ -106,6 +106,13 @@ def test_cli_bad_input_is_one_line_exit_2(cli):
     assert code == 2
 
 
+def test_cli_version_prints_the_installed_distributions_version(cli):
+    from importlib.metadata import version
+
+    code, out, _ = cli("--version")
+    assert code == 0 and out.startswith(f"softdrone {version('softdrone')} (python ")
+
+
 def test_cli_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "softdrone_cli.main", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "annotate" in r.stdout
