@@ -52,6 +52,7 @@ import numpy as np
 from softdrone_core.errors import AnalyzeInputError, InputError
 from softdrone_core.io import atomic_output_dir, atomic_write_text, check_output, write_json, write_yaml
 from softdrone_core.progress import track
+from softdrone_core.version import softdrone_version
 
 from . import plots
 from .campaign import find_flights, success_table
@@ -149,6 +150,7 @@ def summarize(inputs: list[pathlib.Path], analyses: list[FlightAnalysis], window
                   "std_m": _nan_to_none(agg.position_std_m), "n_flights": agg.n_flights}
     summary = {
         "schema": SCHEMA,
+        "softdrone_version": softdrone_version(),
         "inputs": [str(p) for p in inputs],
         "options": {"window_s": window_s},
         "flights": [a.summary() for a in analyses],

@@ -16,6 +16,7 @@ import numpy as np
 from softdrone_core.coco import SCHEMA, SPLITS, coco_category
 from softdrone_core.io import atomic_write_bytes, atomic_write_text
 from softdrone_core.objects import ObjectModel
+from softdrone_core.version import softdrone_version
 
 
 def assign_splits(bag_names: list[str], val_fraction: float, seed: int) -> dict[str, str]:
@@ -39,7 +40,8 @@ def write_coco(root: pathlib.Path, obj: ObjectModel, images: dict[str, list[dict
     """``train.json`` and ``val.json`` (always both, possibly empty)."""
     out = {}
     for split in SPLITS:
-        doc = {"info": {"description": f"softdrone keypoint dataset of {obj.name}", "softdrone_schema": SCHEMA, **info},
+        doc = {"info": {"description": f"softdrone keypoint dataset of {obj.name}", "softdrone_schema": SCHEMA,
+                        "softdrone_version": softdrone_version(), **info},
                "licenses": [], "images": images.get(split, []), "annotations": anns.get(split, []),
                "categories": [coco_category(obj)]}
         out[split] = atomic_write_text(root / f"{split}.json", json.dumps(doc) + "\n")

@@ -42,13 +42,9 @@ VERBOSE = {"on": False}
 
 def _version(value: bool) -> None:
     if value:
-        from importlib.metadata import PackageNotFoundError, version
+        from softdrone_core.version import softdrone_version
 
-        try:
-            v = version("softdrone")
-        except PackageNotFoundError:  # run from a checkout that was never installed
-            v = "unknown (not installed)"
-        typer.echo(f"softdrone {v} (python {sys.version.split()[0]})")
+        typer.echo(f"softdrone {softdrone_version()} (python {sys.version.split()[0]})")
         raise typer.Exit(0)
 
 

@@ -90,7 +90,10 @@ class CocoDatasetWriter:
     def __init__(self, root: str | pathlib.Path, obj: ObjectModel, info: dict | None = None, jpeg_quality: int = 92):
         self.root = pathlib.Path(root)
         self.obj = obj
-        self.info = {"description": f"softdrone keypoint dataset of {obj.name}", "softdrone_schema": SCHEMA, **(info or {})}
+        from .version import softdrone_version
+
+        self.info = {"description": f"softdrone keypoint dataset of {obj.name}", "softdrone_schema": SCHEMA,
+                     "softdrone_version": softdrone_version(), **(info or {})}
         self.jpeg_quality = int(jpeg_quality)
         self._images: dict[str, list] = {s: [] for s in SPLITS}
         self._anns: dict[str, list] = {s: [] for s in SPLITS}

@@ -190,7 +190,9 @@ class FlightLogWriter:
 
     def finish(self, metadata: dict) -> None:
         """Set the metadata written as ``flight.yaml`` on close (``schema`` added)."""
-        meta = {"schema": SCHEMA}
+        from .version import softdrone_version
+
+        meta = {"schema": SCHEMA, "softdrone_version": softdrone_version()}
         meta.update(_plain(metadata))
         self._meta = meta
 

@@ -24,6 +24,7 @@ from softdrone_core.camera import PixelMap
 from softdrone_core.errors import TrainError, TrainInputError
 from softdrone_core.io import atomic_output_dir
 from softdrone_core.keypoint_model import METADATA_FILE, ModelMetadata, make_pixel_map, save_metadata
+from softdrone_core.version import softdrone_version
 
 ONNX_OPSET = 17
 ONNX_TOLERANCE = 1e-4   # issue: max |cmap(onnx) - cmap(torch)| <= 1e-4
@@ -161,7 +162,7 @@ def metadata_from_checkpoint(ckpt: dict, source: dict) -> ModelMetadata:
         crop=ckpt["crop"], mean=tuple(ckpt["norm"]["mean"]), std=tuple(ckpt["norm"]["std"]),
         stride=int(ckpt["stride"]), cmap_threshold=float(ev.get("cmap_threshold", 0.1)),
         refine_window=int(ev.get("refine_window", 5)), upsample_channels=int(ckpt["upsample_channels"]),
-        source=source,
+        source={"softdrone_version": softdrone_version(), **source},
     )
 
 

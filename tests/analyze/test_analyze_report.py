@@ -73,6 +73,9 @@ def test_report_writes_json_markdown_html_and_plots_without_nan(report):
     def no_nan(x):
         raise AssertionError(f"non-finite constant {x} in summary.json")
     s = json.loads(report.json_path.read_text(), parse_constant=no_nan)
+    from softdrone_core.version import softdrone_version
+
+    assert s["softdrone_version"] == softdrone_version()
     aborted = next(f for f in s["flights"] if f["path"].endswith("f4"))
     assert aborted["drift"] is None and any("no grasp" in n for n in aborted["notes"])
     md = report.md_path.read_text()

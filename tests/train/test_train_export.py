@@ -31,6 +31,9 @@ def test_export_writes_files_and_metadata_the_runtime_reads(exported, tiny_run):
     assert list(meta.mean) == ckpt["norm"]["mean"] and list(meta.std) == ckpt["norm"]["std"]
     doc = json.loads(exported.metadata_json.read_text())
     assert doc["schema"] == "softdrone.model/1" and doc["source"]["epoch"] == 1
+    from softdrone_core.version import softdrone_version
+
+    assert doc["source"]["softdrone_version"] == softdrone_version()
 
 
 def test_onnx_matches_torch_within_1e_4_with_dynamic_batch(exported, tiny_run):
