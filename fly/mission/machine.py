@@ -174,7 +174,7 @@ class GraspMission:
         if not st.position_valid or t - st.t_s > s.vehicle_estimate_stale_s:
             age = t - st.t_s
             silent = v.health().silent_s
-            if silent >= min(age, s.vehicle_estimate_stale_s):  # not only the estimate: nothing arrives at all
+            if silent >= 0.5 * age:  # not only the estimate: nothing at all arrived for most of its age
                 raise MissionAbort(f"link lost: nothing received from the vehicle for {silent:.2f} s "
                                    f"(estimate {age:.2f} s old)")
             raise MissionAbort(f"vehicle estimate stale: {age:.2f} s old (limit {s.vehicle_estimate_stale_s:.2f} s)")

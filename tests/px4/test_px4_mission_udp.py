@@ -76,8 +76,11 @@ def test_heartbeat_loss_mid_approach_aborts_and_the_vehicle_ends_held(link, tmp_
     # everything falls silent: whichever check trips first (estimate age, link silence), the reason is the link
     assert not res.success and "link lost" in res.reason, res.reason
     assert read_flight(tmp_path / "f").outcome in ("failure", "aborted")
-    time.sleep(1.5)
-    assert sim.mode == "AUTO.LOITER" and sim.world.in_air  # PX4's offboard-loss action holds it
+    # PX4's offboard-loss action (1 s after the last setpoint) holds it
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end and sim.mode != "AUTO.LOITER":
+        time.sleep(0.05)
+    assert sim.mode == "AUTO.LOITER" and sim.world.in_air, sim.events
 
 
 @pytest.mark.slow
