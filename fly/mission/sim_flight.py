@@ -16,8 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from softdrone_core.camera import load_drone
-from softdrone_core.config import from_dict, read_yaml, to_dict
-from softdrone_core.errors import ConfigError
+from softdrone_core.config import from_dict, load_config, to_dict
 from softdrone_core.flightlog import FlightLogWriter
 from softdrone_core.objects import load_object
 from softdrone_core.transforms import SE3
@@ -72,12 +71,7 @@ class SimFlightSpec:
 
 def load_sim_file_config(path: pathlib.Path | None) -> SimFileConfig:
     """The ``--config`` YAML of a simulated flight (defaults when ``None``); errors name file and field."""
-    if path is None:
-        return SimFileConfig()
-    data = read_yaml(path) or {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping with 'mission:' and/or 'sim:' sections")
-    return from_dict(data, SimFileConfig, source=str(path))
+    return SimFileConfig() if path is None else load_config(path, SimFileConfig)
 
 
 def _target_and_surfaces(spec: SimFlightSpec, rng: np.random.Generator):

@@ -200,10 +200,8 @@ def _warm_up(obj, mount, target_source: str, model) -> None:
 def _load(config: pathlib.Path | None) -> Px4MissionFile:
     if config is None:
         return Px4MissionFile()
-    data = read_yaml(config) or {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{config}: expected a mapping with 'mission:' and/or 'px4:' sections")
-    if isinstance(data.get("px4"), dict) and "geofence" in data["px4"]:
+    data = read_yaml(config)  # from_dict below refuses anything but a mapping, naming the file
+    if isinstance(data, dict) and isinstance(data.get("px4"), dict) and "geofence" in data["px4"]:
         # one geofence for the mission and the backend: a second one here would be silently replaced
         raise ConfigError(f"{config}: field 'px4.geofence': set the geofence under 'mission.geofence' "
                           "(the PX4 backend enforces the mission's)")

@@ -276,12 +276,13 @@ class Px4Vehicle:
             msgs.append(f"PX4 left OFFBOARD (now {P.mode_name(self._custom_mode)})")
         failsafe = self._engaged_offboard and mode[0] == P.MAIN_AUTO and mode[1] in (
             P.SUB_AUTO_LOITER, P.SUB_AUTO_LAND, P.SUB_AUTO_RTL)
-        link_ok = now - self._hb_time < self.cfg.heartbeat_timeout_s and now - self._rx_time < self.cfg.link_silence_s
+        silent_s = max(0.0, now - self._rx_time)  # inf before the first message
+        link_ok = now - self._hb_time < self.cfg.heartbeat_timeout_s and silent_s < self.cfg.link_silence_s
         return VehicleHealth(link_ok=link_ok,
                              estimate_ok=self._position_fresh(),
                              battery_ok=self._battery >= self.cfg.min_battery_fraction,
                              offboard_ok=offboard_ok, failsafe=failsafe, messages=tuple(msgs),
-                             silent_s=max(0.0, now - self._rx_time))  # inf before the first message
+                             silent_s=silent_s)
 
     def close(self) -> None:
         self._stop.set()
