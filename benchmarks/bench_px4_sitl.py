@@ -35,7 +35,7 @@ import numpy as np
 
 from fly.interfaces import Setpoint
 from fly.planner.moves import plan_move
-from fly.px4.sih_mocap import EKF2_MOCAP_PARAMS, SihTruthMocap
+from fly.px4.sih_mocap import MOCAP_SETUP_PARAMS, SihTruthMocap
 from fly.px4.vehicle import Px4Config, Px4Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -200,9 +200,9 @@ def run_sim(stream, args, seed: int) -> dict:
 class MocapFromTruth(SihTruthMocap):
     """Motion capture for PX4 SITL from SIH's truth (:mod:`fly.px4.sih_mocap`, the bridge that
     ``scripts/px4-sitl.sh start --mocap`` runs): HIL_STATE_QUATERNION on the GCS link (UDP 14550) back to PX4 as
-    ODOMETRY typed MAV_ESTIMATOR_TYPE_VISION, which EKF2 fuses with :data:`EKF2_MOCAP_PARAMS`."""
+    ODOMETRY typed MAV_ESTIMATOR_TYPE_VISION, which EKF2 fuses with :data:`MOCAP_SETUP_PARAMS`."""
 
-    PARAMS = EKF2_MOCAP_PARAMS
+    PARAMS = MOCAP_SETUP_PARAMS
 
 
 def run_px4(stream, args) -> dict:

@@ -8,11 +8,13 @@
 # PX4_SITL_RUN=FOLDER runs it in its own folder (its own parameters and ULogs; default BUILD_DIR/rootfs).
 # --mocap: PX4's EKF2 fuses motion capture instead of GPS + baro, as on the real drone with a mocap bridge:
 # run folder BUILD_DIR/rootfs-mocap (unless PX4_SITL_RUN), whose EKF2 parameters are set once
-# (fly/px4/sih_mocap.py EKF2_MOCAP_PARAMS: EKF2_EV_CTRL 11, EKF2_HGT_REF vision, GPS/baro off), and the bridge
+# (fly/px4/sih_mocap.py MOCAP_SETUP_PARAMS: EKF2_EV_CTRL 15, EKF2_HGT_REF vision, GPS/baro off, EKF2 noise model,
+# the grasp's MPC_XY_* position tuning), and the bridge
 # `python -m fly.px4.sih_mocap` (SIH's truth -> PX4 as vision ODOMETRY) runs beside PX4, started before it and
 # stopped after it by its own PID. PYTHON picks its interpreter (default: the project's .venv, else python3).
 # PX4 sends offboard MAVLink to UDP 14540 (`softdrone fly mission --connect udpin:0.0.0.0:14540`) and
-# logs ULogs under BUILD_DIR/rootfs/log/. How to build it: ../shared/px4-sitl/RECIPE.md.
+# logs ULogs under BUILD_DIR/rootfs/log/. Both set-ups give SIH the soft drone's drag (SIH_AIRFRAME_PARAMS).
+# How to build it: ../shared/px4-sitl/RECIPE.md.
 # `start` waits until PX4 reports "Ready for takeoff" (it refuses to arm before), prints the PID and the
 # console log; `stop` ends exactly that process (by its recorded PID, never by name).
 # Exit status: 0 ok, 2 bad usage or no PX4 build, 1 PX4 did not come up / did not stop.
@@ -66,7 +68,7 @@ stop_bridge() {
 }
 start_bridge() {
   # started directly (no subshell), so that $! is the bridge's own PID
-  PYTHONPATH="$root${PYTHONPATH:+:$PYTHONPATH}" setsid "$py" -m fly.px4.sih_mocap >"$bridge_log" 2>&1 </dev/null &
+  PYTHONPATH="$root${PYTHONPATH:+:$PYTHONPATH}" setsid "$py" -m fly.px4.sih_mocap ${PX4_SITL_MOCAP_ARGS:-} >"$bridge_log" 2>&1 </dev/null &
   echo $! >"$bridge_pidfile"
 }
 
@@ -80,10 +82,11 @@ start)
   alive "$pid" && die "already running (PID $pid); stop it first: scripts/px4-sitl.sh stop" 1
   mkdir -p "$run"
   [ -e "$run/etc" ] || ln -s "$dir/etc" "$run/etc"  # PX4 reads its start-up scripts from ROOTFS/etc
-  if [ "$mocap" = 1 ] && [ ! -f "$run/mocap-params-set" ]; then
-    # first mocap start in this folder: boot once on GPS (it gets ready), set EKF2's mocap parameters, save, stop
+  params=$(cd "$root" && PYTHONPATH="$root" "$py" -c 'from fly.px4.sih_mocap import MOCAP_SETUP_PARAMS as P, params_line; print(params_line(P))')
+  if [ "$mocap" = 1 ] && [ "$(cat "$run/mocap-params-set" 2>/dev/null || true)" != "EKF2 fuses vision (mocap), no GPS/baro: $params" ]; then
+    # first mocap start in this folder (or other parameters than last time): boot once on GPS (it gets ready),
+    # set EKF2's mocap parameters, save, stop
     PX4_SITL_RUN=$run "$0" start "$dir" >/dev/null || die "PX4 did not start to set the mocap parameters" 1
-    params=$(cd "$root" && PYTHONPATH="$root" "$py" -c 'from fly.px4.sih_mocap import EKF2_MOCAP_PARAMS as P; print(" ".join(f"{k}={v}" for k, v in P))')
     for kv in $params; do (cd "$run" && "$dir/bin/px4-param" set "${kv%%=*}" "${kv#*=}" >/dev/null); done
     (cd "$run" && "$dir/bin/px4-param" save >/dev/null)
     sleep 1
@@ -107,6 +110,9 @@ start)
       die "PX4 exited during start-up (log $log)" 1
     fi
     if grep -q "Ready for takeoff" "$log" 2>/dev/null; then
+      # SIH's airframe as the soft drone (fly/px4/sih_mocap.py SIH_AIRFRAME_PARAMS), live: SIH reads updates
+      airframe=$(cd "$root" && PYTHONPATH="$root" "$py" -c 'from fly.px4.sih_mocap import SIH_AIRFRAME_PARAMS as P, params_line; print(params_line(P))')
+      for kv in $airframe; do (cd "$run" && "$dir/bin/px4-param" set "${kv%%=*}" "${kv#*=}" >/dev/null) || die "could not set ${kv%%=*} on PX4" 1; done
       echo "px4-sitl: PX4 SIH running, PID $pid, ready for take-off; MAVLink offboard on udp 14540; log $log; ULogs in $run/log/"
       [ "$mocap" = 1 ] && echo "px4-sitl: EKF2 on mocap from SIH's truth (bridge PID $(cat "$bridge_pidfile"), log $bridge_log)"
       exit 0

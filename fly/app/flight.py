@@ -117,12 +117,22 @@ class ClosureSnapshot:
 
 class GraspWitness:
     """A :class:`fly.interfaces.Gripper` wrapper that notes, when "closed" is acknowledged, the best vehicle pose
-    (true where the vehicle knows it, else its estimate) and target pose (truth, else the tracker's estimate)."""
+    (true where the vehicle knows it, else its estimate) and target pose (truth, else the tracker's estimate)
+    at the moment the fingers close: ``close_latency_s`` after the acknowledgement (servo release and finger
+    snap), the vehicle carried on at its velocity meanwhile. The mission triggers that much early
+    (``grasp_trigger_lead_s``); judging the pose at the command instead would count the lead as a miss
+    (12 cm at 2 m/s)."""
 
     def __init__(
-        self, gripper: Gripper, vehicle: Vehicle, tracker: TargetTracker, target_truth: Callable[[float], SE3] | None
+        self,
+        gripper: Gripper,
+        vehicle: Vehicle,
+        tracker: TargetTracker,
+        target_truth: Callable[[float], SE3] | None,
+        close_latency_s: float = 0.0,
     ) -> None:
         self.inner, self.vehicle, self.tracker, self.target_truth = gripper, vehicle, tracker, target_truth
+        self.close_latency_s = float(close_latency_s)
         self.closure: ClosureSnapshot | None = None
 
     @property
@@ -136,16 +146,20 @@ class GraspWitness:
         return ok
 
     def _snapshot(self) -> ClosureSnapshot:
-        t = self.vehicle.now()
+        dt = self.close_latency_s
+        t = self.vehicle.now() + dt
         truth = self.vehicle.ground_truth()
         body, body_from = (truth, "truth") if truth is not None else (self.vehicle.state(), "estimate")
+        T_body = body.T_world_body
+        if dt > 0 and np.all(np.isfinite(body.v_world)):  # constant velocity over tens of ms: mm-level
+            T_body = SE3(T_body.R, T_body.t + np.asarray(body.v_world, dtype=float) * dt)
         T_target: SE3 | None
         if self.target_truth is not None:
             T_target, target_from = self.target_truth(t), "truth"
         else:
             est = self.tracker.predict(t)
             T_target, target_from = (None, "none") if est is None else (est.T_world_object, "estimate")
-        return ClosureSnapshot(t, body.T_world_body, body_from, T_target, target_from)
+        return ClosureSnapshot(t, T_body, body_from, T_target, target_from)
 
     def winch_angles_rad(self) -> tuple[float, float]:
         return self.inner.winch_angles_rad()

@@ -271,6 +271,19 @@ def run_px4_mission(
         grip.close()
 
 
+# PX4's position loop settles at zeta w_n = MPC_XY_VEL_P_ACC / 2: 1/(zeta w_n) with PX4's default 1.8 (a stiffer
+# tuning settles faster; the longer constant only makes settling a little slower)
+PX4_SETTLE_FILTER_S = 2.0 / 1.8
+
+
+def with_px4_settle_filter(cfg: FlightConfig) -> FlightConfig:
+    """``cfg`` with the settle test's low-pass set to PX4's position-loop time constant where it leaves it open."""
+    ac = cfg.mission.approach
+    if ac.settle_filter_s is not None:
+        return cfg
+    return replace(cfg, mission=replace(cfg.mission, approach=replace(ac, settle_filter_s=PX4_SETTLE_FILTER_S)))
+
+
 def fly_mission(
     vehicle,
     grip: Gripper,
@@ -296,7 +309,7 @@ def fly_mission(
     The simulated target (oracle / mocap sources) starts at ``T_world_target`` and follows ``target_motion``
     on the vehicle's flight clock; the linear walker starts walking 5 s after the mission starts."""
     wall0 = time.perf_counter()
-    cfg = cfg.resolved()
+    cfg = with_px4_settle_filter(cfg.resolved())
     rs = FlightStreams.of(seed)  # the simulator's streams: the same seed draws the same noise in both
     mount = load_drone().cameras[cfg.camera.mount]
     t_start = vehicle.now() + (LINEAR_WALK_START_S if target_motion == "linear" else 0.0)
@@ -344,7 +357,7 @@ def fly_mission(
     if not allow_arm:
         raise FlightInputError("pre-flight check passed; pass --arm to arm and fly")
     truth = motion.pose if target_source != "model" else None  # a virtual target's truth; none for a real one
-    witness = GraspWitness(grip, vehicle, tracker, truth)
+    witness = GraspWitness(grip, vehicle, tracker, truth, cfg.gripper.close_latency_s)
     parts = FlightParts(
         vehicle,
         witness,

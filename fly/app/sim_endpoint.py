@@ -28,7 +28,7 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from ..interfaces import Setpoint
 from ..px4 import protocol as P
 from ..px4.protocol import mavlink, mavutil
 from ..px4.sim_faults import SimFaultPlan, SimFaultState
+from ..sim.config import SimConfig, load_default_sim_config
 from ..sim.ekf_wander import EkfWander, EkfWanderConfig, WanderingEstimate
 from ..sim.px4_emulation import LandDetector, Px4CascadeController
 from ..sim.px4_position_control import (
@@ -65,6 +66,14 @@ class SimVehicleConfig:
     ekf_wander: EkfWanderConfig = field(default_factory=EkfWanderConfig)  # estimate error (default: exact)
 
 
+def soft_drone_world(rng: np.random.Generator | None = None) -> SimWorld:
+    """The world ``fly sim-vehicle`` flies: the calibrated soft-drone airframe (``sample_data/sim.yaml``'s vehicle:
+    mass, thrust, drag, which PX4's backend compensates with ``px4.drag_feedforward_per_s``, and which
+    scripts/px4-sitl.sh gives SIH) with the simulator's other defaults (no wind; PX4's estimate error is
+    modelled by ``--ekf-wander``)."""
+    return SimWorld(replace(SimConfig(), vehicle=load_default_sim_config().vehicle), rng=rng)
+
+
 class Px4SimEndpoint:
     """Runs :class:`SimWorld` and answers MAVLink as PX4 would, on ``url`` (e.g. ``udpout:127.0.0.1:14540``)."""
 
@@ -80,7 +89,7 @@ class Px4SimEndpoint:
         self.faults = SimFaultState(faults or SimFaultPlan())  # fault hooks (fly sim-vehicle --link-drop-at ...)
         self.origin_offset = np.asarray(self.faults.plan.origin_offset_m, dtype=float)  # PX4 local = ours + this (ENU)
         self.gps_lost = False
-        self.world = world or SimWorld()
+        self.world = world or soft_drone_world()
         self.conn = mavutil.mavlink_connection(url, source_system=system_id, source_component=1, dialect="common")
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -475,7 +484,7 @@ def serve_sim_vehicle(
         raise FlightInputError(f"--ekf-wander: expected one of {', '.join(WANDER_PROFILES)}, got '{ekf_wander}'")
     sim = Px4SimEndpoint(
         url,
-        world=SimWorld(rng=np.random.default_rng(seed)),
+        world=soft_drone_world(np.random.default_rng(seed)),
         config=SimVehicleConfig(
             boot_arm_delay_s=boot_arm_delay_s,
             offboard_loss_action=offboard_loss_action,

@@ -76,6 +76,12 @@ class ApproachConfig:
     settle_tolerance_m: float = 0.08  # estimate within this of the start ... (ours)
     settle_speed_m_s: float = 0.1  # ... and slower than this (ours)
     settle_timeout_s: float = 8.0
+    # the settle test may look at the offset and speed low-passed with this time constant (s). None: the vehicle's
+    # own - the simulator's exact estimate needs none (0); on PX4 (fly.app.px4_flight) it is the position loop's
+    # 1/(zeta w_n) = 2 / MPC_XY_VEL_P_ACC = 1.1 s (the cascade x'' + K_v x' + K_v K_p x = 0 decays at K_v / 2):
+    # what PX4 cannot follow faster than that (SIH's IMU gives ~0.15 m/s RMS of reported speed at a few Hz in
+    # hover, issue 17) says nothing about whether the arrival transient is over.
+    settle_filter_s: float | None = None
     pre_grasp_lead_s: float = 1.0  # switch observation -> pre-grasp this long before t_g (ours)
     grasp_trigger_distance_m: float = (
         0.0  # close when the estimate is this far before the grasp point (original code triggers on distance)
@@ -108,6 +114,7 @@ class ApproachConfig:
             (
                 "start_height_m",
                 "settle_s",
+                "settle_filter_s",
                 "pre_grasp_lead_s",
                 "grasp_trigger_distance_m",
                 "grasp_trigger_lead_s",

@@ -123,6 +123,28 @@ def loop_stats(tick_times_s, rate_hz: float, phases=None) -> dict:
     }
 
 
+class SettleFilter:
+    """First-order low-pass (time constant ``tau_s``; 0: none) of the position and velocity offsets from the hold
+    setpoint, started at the first sample; exact for any step (``1 - exp(-dt / tau)``), so a late tick weighs more."""
+
+    def __init__(self, tau_s: float) -> None:
+        self.tau_s = float(tau_s)
+        self._t: float | None = None
+        self._p = np.zeros(3)
+        self._v = np.zeros(3)
+
+    def update(self, t_s: float, dp: np.ndarray, dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        dp, dv = np.asarray(dp, dtype=float), np.asarray(dv, dtype=float)
+        if self._t is None or self.tau_s <= 0:
+            self._p, self._v = dp.copy(), dv.copy()
+        else:
+            k = 1.0 - math.exp(-max(0.0, t_s - self._t) / self.tau_s)
+            self._p = self._p + k * (dp - self._p)
+            self._v = self._v + k * (dv - self._v)
+        self._t = t_s
+        return self._p, self._v
+
+
 def _estimate_to_state(est: TargetEstimate, static: bool) -> TargetState:
     if static:
         T = est.T_world_object
@@ -523,13 +545,15 @@ class GraspMission:
                 sp = replace(sp, p_world=expected + step / n * ac.transit_speed_m_s * self.dt)
             return sp
 
+        offset = SettleFilter(ac.settle_filter_s or 0.0)
         while True:
             st, sp = self._step(hold_sp)
             self._target_fresh("lost before planning")
             t = v.now()
+            e_p, e_v = offset.update(t, st.p_world - sp.p_world, st.v_world - sp.v_world)
             ok = (
-                float(np.linalg.norm(st.p_world - sp.p_world)) <= ac.settle_tolerance_m
-                and float(np.linalg.norm(st.v_world - sp.v_world)) <= ac.settle_speed_m_s
+                float(np.linalg.norm(e_p)) <= ac.settle_tolerance_m
+                and float(np.linalg.norm(e_v)) <= ac.settle_speed_m_s
             )
             t_ok = (t_ok if t_ok is not None else t) if ok else None
             if t_ok is not None and t - t_ok >= ac.settle_s:

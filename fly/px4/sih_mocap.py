@@ -7,8 +7,11 @@ reads it there and sends it back as ODOMETRY typed MAV_ESTIMATOR_TYPE_VISION in 
 first sample (where PX4 booted) - the message EKF2 reads (``vehicle_visual_odometry``; ATT_POS_MOCAP reaches only
 ``vehicle_mocap_odometry``, which EKF2 does not read, ``mavlink_receiver.cpp``).
 
-:data:`EKF2_MOCAP_PARAMS` are the EKF2 parameters PX4's "Using Vision or Motion Capture Systems" guide sets for
-that: EKF2_EV_CTRL horizontal + vertical position + yaw, EKF2_HGT_REF vision, GPS and baro fusion off.
+:data:`MOCAP_SETUP_PARAMS` are the EKF2 parameters PX4's "Using Vision or Motion Capture Systems" guide sets for
+that: EKF2_EV_CTRL horizontal + vertical position + velocity + yaw, EKF2_HGT_REF vision, GPS and baro fusion
+off, EKF2's noise model matched to mocap and to SIH's IMU, and PX4's position loop stiffened for the grasp (the
+soft drone's tuning, see the comments). The bridge sends SIH's true velocity with the
+pose, as a VIO (the paper's T265) or a mocap bridge that differentiates the pose does (``--no-velocity``: pose only).
 ``scripts/px4-sitl.sh start --mocap`` sets them in its own run folder and runs this bridge beside PX4
 (``python -m fly.px4.sih_mocap``), so that ``softdrone fly mission --connect udpin:0.0.0.0:14540`` flies on
 PX4's mocap-fed estimate exactly as on the real drone with a mocap bridge.
@@ -26,12 +29,44 @@ import time
 import numpy as np
 
 # PX4 docs, "Using Vision or Motion Capture Systems" (EKF2 tuning/configuration); values as PX4 1.14+ enumerates them
-EKF2_MOCAP_PARAMS = (
-    ("EKF2_EV_CTRL", "11"),  # bits: 0 horizontal position, 1 vertical position, 3 yaw (no velocity: mocap gives none)
+MOCAP_SETUP_PARAMS = (
+    ("EKF2_EV_CTRL", "15"),  # bits: 0 horizontal position, 1 vertical position, 2 velocity, 3 yaw
     ("EKF2_HGT_REF", "3"),  # height reference: vision
     ("EKF2_GPS_CTRL", "0"),  # no GPS fusion (indoor mocap)
     ("EKF2_BARO_CTRL", "0"),  # no baro fusion (height from mocap)
+    # EKF2's noise model matched to what it fuses. Motion capture: a few mm and mrad (PX4's floor is 0.01; 0.02
+    # leaves margin for the bridge's arrival-time stamping). SIH's armed IMU adds 0.5/1.7/1.4 m/s^2 and
+    # 0.14/0.07/0.03 rad/s of white noise per sample (sih.cpp reconstruct_sensors_signals), 3-9x EKF2's defaults
+    # (0.35, 0.015): the largest values PX4 allows. Measured on a 30 s offboard hover (issue 17, RESULTS.md):
+    # true error about the setpoint x/y/z RMS 0.12/0.18/0.17 m with the defaults -> 0.04/0.10/0.03 m.
+    ("EKF2_EVP_NOISE", "0.02"),
+    ("EKF2_EVV_NOISE", "0.02"),
+    ("EKF2_EVA_NOISE", "0.02"),
+    ("EKF2_ACC_NOISE", "1.0"),
+    ("EKF2_GYR_NOISE", "0.1"),
+    # PX4's horizontal position loop stiffened for the grasp. Why: even the best estimator fed SIH's IMU noise
+    # keeps a tilt error of ~0.56 deg in roll (0.22 in pitch): the tilt random walk of 0.14 rad/s gyro noise
+    # balanced against 1.7 m/s^2 accelerometer noise over ~1.2 s (measured 0.7 / 0.22 deg below 0.5 Hz,
+    # RESULTS.md). The vehicle then tilts g * 0.01 rad = 0.1 m/s^2 off what PX4 believes, a slow lateral
+    # disturbance its cascade turns into an offset of about d / (K_v K_p): 6 cm with PX4's defaults (1.8, 0.95),
+    # against a 5.1 cm lateral grasp bound (Supplementary Text S1). MPC_XY_P 2 is PX4's largest; measured in the
+    # grasp's approach: lateral RMS 0.13-0.16 m -> 0.04 m (issue 17, RESULTS.md).
+    ("MPC_XY_P", "2.0"),
+    ("MPC_XY_VEL_P_ACC", "6.0"),
+    ("MPC_XY_VEL_I_ACC", "6.0"),
+    ("MPC_XY_VEL_D_ACC", "0.6"),
 )
+
+# SIH's airframe made the soft drone where the mission's defaults assume it: linear drag per unit mass
+# 0.4 N s/m / 1.3 kg = 0.31 1/s (sample_data/sim.yaml vehicle; Px4Config.drag_feedforward_per_s) on SIH's 1-kg
+# quadrotor (SIH's default SIH_KDV 1 N s/m is three times that). Set at every start by scripts/px4-sitl.sh.
+SIH_AIRFRAME_PARAMS = (("SIH_KDV", "0.31"),)
+
+
+def params_line(params) -> str:
+    """``K=V K=V ...``: the form scripts/px4-sitl.sh reads."""
+    return " ".join(f"{k}={v}" for k, v in params)
+
 
 EARTH_RADIUS_M = 6371000.0  # spherical Earth: the local tangent over a few metres (SIH's own reference)
 TRUTH_MSG_ID = 115  # HIL_STATE_QUATERNION
@@ -50,8 +85,10 @@ class SihTruthMocap:
 
     ``sent``: poses sent so far; ``last_truth_s``: monotonic time of the last truth sample (0 before any)."""
 
-    def __init__(self, url: str = "udpin:0.0.0.0:14550") -> None:
+    def __init__(self, url: str = "udpin:0.0.0.0:14550", velocity: bool = True) -> None:
         from pymavlink import mavutil
+
+        self.velocity = velocity
 
         self._mavutil = mavutil
         self.conn = mavutil.mavlink_connection(url, source_system=254, source_component=190)
@@ -82,16 +119,17 @@ class SihTruthMocap:
             lat, lon, alt = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
             ref = ref or (lat, lon, alt)
             p = ned_from_geodetic(lat, lon, alt, ref)
+            # velocity (NED, cm/s in HIL_STATE_QUATERNION) only with ``velocity``: as a VIO or a mocap bridge
+            # that differentiates the pose would send it
+            v = [msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01] if self.velocity else [nan, nan, nan]
             # stamped on arrival (no TIMESYNC): PX4 then stamps it with its own clock on receipt
             self.conn.mav.odometry_send(
                 int(now * 1e6),
                 mav.MAV_FRAME_LOCAL_NED,
-                mav.MAV_FRAME_BODY_FRD,
+                mav.MAV_FRAME_LOCAL_NED if self.velocity else mav.MAV_FRAME_BODY_FRD,
                 *map(float, p),
                 [float(q) for q in msg.attitude_quaternion],
-                nan,
-                nan,
-                nan,
+                *v,
                 nan,
                 nan,
                 nan,
@@ -112,11 +150,12 @@ class SihTruthMocap:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="Mocap for PX4 SITL (SIH) from its ground truth, until SIGTERM/SIGINT.")
     ap.add_argument("--url", default="udpin:0.0.0.0:14550", help="PX4's GCS link (it streams the truth there)")
+    ap.add_argument("--no-velocity", dest="velocity", action="store_false", help="send the pose only, no velocity")
     args = ap.parse_args(argv)
     done = threading.Event()
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *_: done.set())
-    bridge = SihTruthMocap(args.url)
+    bridge = SihTruthMocap(args.url, velocity=args.velocity)
     print(f"sih-mocap: SIH truth on {args.url} -> PX4 as vision ODOMETRY", flush=True)
     last = 0
     while not done.wait(5.0):

@@ -113,6 +113,13 @@ class Px4Config:
     ground_max_speed_m_s: float = 0.2  # EKF2 at rest reports a few cm/s
     ground_steady_s: float = 1.0
     estimate_wait_s: float = 10.0  # EKF2 converges within a few seconds of boot (tilt and height alignment)
+    # PX4's position controller has no drag model: its feed-forward is the setpoint's acceleration, and drag is left
+    # to the velocity loop, which holds a velocity error of drag / MPC_XY_VEL_P_ACC (0.5 m/s at 0.9 m/s on SIH's
+    # default airframe, SIH_KDV 1 N s/m on 1 kg: the 0.4-0.6 m lag issue 17 saw at 1.25-2 m/s). The backend adds the
+    # drag the vehicle will meet at the setpoint's velocity to the acceleration it sends: a_ff = a + k v.
+    # k = linear drag per unit mass (1/s); ours: the soft drone, 0.4 N s/m / 1.3 kg (sample_data/sim.yaml vehicle),
+    # which scripts/px4-sitl.sh gives SIH too (SIH_KDV). 0 leaves drag to PX4's feedback.
+    drag_feedforward_per_s: float = 0.31
 
     def __post_init__(self) -> None:
         for name in (
@@ -141,10 +148,17 @@ class Px4Config:
             "ground_steady_s",
             "min_battery_fraction",
             "body_height_on_ground_m",
+            "drag_feedforward_per_s",
         ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigLimitError(f"field '{name}': expected a finite number >= 0, got {v}")
+
+
+def drag_feedforward(a_world, v_world, k_per_s: float) -> np.ndarray:
+    """Acceleration feed-forward (world, m/s^2) for a vehicle with linear drag k (1/s) flying at ``v_world``:
+    the trajectory's acceleration plus the drag to overcome, a + k v (horizontal and vertical alike)."""
+    return np.asarray(a_world, dtype=float) + float(k_per_s) * np.asarray(v_world, dtype=float)
 
 
 class Px4Vehicle:
@@ -359,7 +373,8 @@ class Px4Vehicle:
         why = self.cfg.geofence.check(sp)
         if why:
             raise SetpointRejected(why)
-        p, v, a = self._local_from_world(sp.p_world), P.p_ned_from_enu(sp.v_world), P.p_ned_from_enu(sp.a_world)
+        p, v = self._local_from_world(sp.p_world), P.p_ned_from_enu(sp.v_world)
+        a = P.p_ned_from_enu(drag_feedforward(sp.a_world, sp.v_world, self.cfg.drag_feedforward_per_s))
         yaw_rate = float(sp.yaw_rate) if math.isfinite(sp.yaw_rate) else 0.0
         with self._lock:
             self._setpoint_ned = (p, v, a, P.yaw_ned(sp.yaw_rad), -yaw_rate)  # ENU yaw rate (about up) -> NED (down)

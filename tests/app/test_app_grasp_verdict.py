@@ -107,3 +107,42 @@ def test_an_aborted_mission_or_one_that_never_closed_is_a_failure():
     assert judge_grasp(_res(completed=False, reason="link lost"), None, obj, dims, 0.215).reason == "link lost"
     v = judge_grasp(_res(t_close_s=None), None, obj, dims, 0.215)
     assert v.outcome == "failure" and v.reason == "gripper never closed"
+
+
+class _MovingVehicle:
+    """Reports an estimate moving at 2 m/s along x, 12 cm before the grasp point (as the mission triggers at 2 m/s
+    with its 0.06 s lead), and no truth (PX4)."""
+
+    def __init__(self, p, v):
+        self.p, self.v = np.asarray(p, float), np.asarray(v, float)
+
+    def now(self):
+        return 10.0
+
+    def ground_truth(self):
+        return None
+
+    def state(self):
+        return SimpleNamespace(T_world_body=SE3.from_yaw(0.0, self.p), v_world=self.v)
+
+
+def test_the_closure_is_judged_where_the_fingers_close_not_where_they_were_commanded():
+    """The mission commands "closed" grasp_trigger_lead_s early (the gripper's closing latency); the witness judges
+    the pose close_latency_s later, carried on at the vehicle's velocity. At the command instant the 2 m/s grasp
+    looked 12 cm short (issue 17 SITL flight: 'longitudinal error +12.2 cm beyond the bound')."""
+    from fly.app.flight import GraspWitness
+
+    obj_pose = SE3.from_yaw(0.0, (2.0, 0.0, 0.0))
+    grasp_point = obj_pose.t + np.array([0.0, 0.0, 0.215])
+    veh = _MovingVehicle(grasp_point - np.array([0.12, 0.0, 0.0]), (2.0, 0.0, 0.0))
+    grip = VirtualGripper(load_gripper_states(None))
+    late = GraspWitness(grip, veh, tracker=None, target_truth=lambda t: obj_pose, close_latency_s=0.06)
+    assert late.set_state("closed")
+    assert late.closure.t_s == pytest.approx(10.06)
+    np.testing.assert_allclose(late.closure.T_world_body.t, grasp_point, atol=1e-9)
+    obj, dims = load_object("medkit"), GripperDims()
+    assert judge_grasp(_res(), late.closure, obj, dims, 0.215).outcome == "success"
+    at_command = GraspWitness(VirtualGripper(load_gripper_states(None)), veh, None, lambda t: obj_pose)
+    at_command.set_state("closed")
+    v = judge_grasp(_res(), at_command.closure, obj, dims, 0.215)
+    assert v.outcome == "failure" and "longitudinal error" in v.reason

@@ -204,3 +204,41 @@ def test_moving_target_lost_mid_approach_aborts_after_the_prediction_horizon():
     t_abort = next(e[0] for e in res.events if e[1] == "abort")
     assert t_abort - (t_plan + 0.2) == pytest.approx(m.cfg.safety.target_predict_limit_s, abs=3 * m.dt)
     assert "closed" not in grip.history and res.landed
+
+
+def test_the_settle_filter_passes_a_held_offset_and_smooths_jitter():
+    """The settle test's low-pass (issue 17): a step reaches 1 - 1/e after one time constant whatever the tick
+    spacing, and zero-mean jitter at a few Hz (SIH's reported speed in hover) comes out much smaller."""
+    from fly.mission.machine import SettleFilter
+
+    f = SettleFilter(1.1)
+    f.update(0.0, np.zeros(3), np.zeros(3))
+    for k in range(1, 56):  # 1.1 s at 50 Hz
+        p, _ = f.update(k * 0.02, np.array([0.1, 0, 0]), np.zeros(3))
+    assert p[0] == pytest.approx(0.1 * (1 - np.exp(-1.0)), rel=1e-9)
+    g = SettleFilter(1.1)
+    g.update(0.0, np.zeros(3), np.zeros(3))
+    p, _ = g.update(1.1, np.array([0.1, 0, 0]), np.zeros(3))  # one late tick: the same weight
+    assert p[0] == pytest.approx(0.1 * (1 - np.exp(-1.0)), rel=1e-9)
+    h, out = SettleFilter(1.1), []
+    for k in range(500):
+        _, v = h.update(k * 0.02, np.zeros(3), np.array([0.15 * np.sin(2 * np.pi * 3 * k * 0.02), 0, 0]))
+        out.append(abs(v[0]))
+    assert max(out[100:]) < 0.01
+    raw = SettleFilter(0.0)
+    raw.update(0.0, np.zeros(3), np.zeros(3))
+    assert raw.update(0.02, np.ones(3), np.ones(3))[0] == pytest.approx(np.ones(3))  # 0: the instantaneous value
+
+
+def test_px4_flights_settle_on_the_position_loop_time_constant_unless_configured():
+    from dataclasses import replace
+
+    from fly.app.config import FlightConfig
+    from fly.app.px4_flight import PX4_SETTLE_FILTER_S, with_px4_settle_filter
+
+    cfg = FlightConfig()
+    assert cfg.mission.approach.settle_filter_s is None
+    assert with_px4_settle_filter(cfg).mission.approach.settle_filter_s == pytest.approx(2.0 / 1.8)
+    assert PX4_SETTLE_FILTER_S == pytest.approx(2.0 / 1.8)  # 2 / MPC_XY_VEL_P_ACC (PX4 default 1.8)
+    mine = replace(cfg, mission=replace(cfg.mission, approach=replace(cfg.mission.approach, settle_filter_s=0.0)))
+    assert with_px4_settle_filter(mine).mission.approach.settle_filter_s == 0.0

@@ -12,7 +12,7 @@ import pytest
 from fly.interfaces import Setpoint
 from fly.px4 import protocol as P
 from fly.px4.protocol import mavlink
-from fly.px4.vehicle import Px4Config, Px4Vehicle
+from fly.px4.vehicle import ConfigLimitError, Px4Config, Px4Vehicle, drag_feedforward
 from tests.px4.conftest import free_udp_port
 from tests.px4.fake_autopilot import HOME_NED, FakeAutopilot
 
@@ -56,7 +56,10 @@ def test_setpoints_carry_position_velocity_acceleration_yaw_and_yaw_rate_in_px4_
     # ENU (1, 2, 1) above the take-off point = NED (2, 1, -1) from home, + home in PX4's local frame
     np.testing.assert_allclose([got.x, got.y, got.z], np.array([2.0, 1.0, -1.0]) + HOME_NED, atol=1e-5)
     np.testing.assert_allclose([got.vx, got.vy, got.vz], [-0.2, 0.5, -0.1], atol=1e-6)
-    np.testing.assert_allclose([got.afx, got.afy, got.afz], [0.1, 0.3, 0.2], atol=1e-6)
+    # acceleration feed-forward: the trajectory's plus the drag at its velocity (k v, k = drag_feedforward_per_s)
+    k = Px4Config().drag_feedforward_per_s
+    a_enu = np.array([0.3, 0.1, -0.2]) + k * np.array([0.5, -0.2, 0.1])
+    np.testing.assert_allclose([got.afx, got.afy, got.afz], [a_enu[1], a_enu[0], -a_enu[2]], atol=1e-6)
     assert abs(got.yaw - P.yaw_ned(0.4)) < 1e-6 and abs(got.yaw_rate + 0.25) < 1e-6  # NED yaw rate: about down
 
 
@@ -72,3 +75,13 @@ def test_the_stream_continuity_clock_restarts_after_a_gap(vehicle_and_fake):
     assert veh.stream_continuous_s() < 0.2 < Px4Config().stream_before_offboard_s
     time.sleep(0.5)
     assert 0.4 < veh.stream_continuous_s() < 1.0  # counting again from the end of the gap
+
+
+def test_drag_feedforward_adds_the_drag_at_the_setpoint_velocity_and_zero_turns_it_off():
+    """PX4's cascade has no drag model: at 0.9 m/s on SIH's default airframe (1 N s/m on 1 kg) its velocity loop
+    held 0.5 m/s of error (0.4-0.6 m of lag, issue 17). The backend sends a + k v so the feed-forward covers it."""
+    a, v = np.array([0.2, -0.1, 0.0]), np.array([2.0, 0.0, -0.5])
+    np.testing.assert_allclose(drag_feedforward(a, v, 0.31), [0.82, -0.1, -0.155])
+    np.testing.assert_allclose(drag_feedforward(a, v, 0.0), a)
+    with pytest.raises(ConfigLimitError, match="drag_feedforward_per_s"):
+        Px4Config(drag_feedforward_per_s=-0.1)
