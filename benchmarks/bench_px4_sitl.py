@@ -8,7 +8,7 @@ mission's moves, hover, the transit back, hover, land) is flown over MAVLink thr
 * ``px4``: PX4 SITL started with ``scripts/px4-sitl.sh`` from ``$PX4_SITL_DIR`` (a PX4 build folder),
 
 and both give the same figures (``--mocap``: PX4's EKF2 fuses motion capture made from SIH's truth instead of
-GPS + baro, in its own run folder; see :class:`MocapFromTruth`): tracking error |p_est - p_sp| (RMS, p95, max) over the whole stream and in
+GPS + baro, in its own run folder, set up by ``scripts/px4-sitl.sh start --mocap``): tracking error |p_est - p_sp| (RMS, p95, max) over the whole stream and in
 hover, phase timings (take-off: arming -> 80 % of the height; settle: end of a transit -> the estimate within
 ``--settle-tol`` of the setpoint and slower than ``--settle-speed`` for 1 s; landing: NAV_LAND -> PX4 reports
 ON_GROUND), and, for PX4, its EKF2 error against SIH's truth from the ULog. It prints the agreement
@@ -35,7 +35,6 @@ import numpy as np
 
 from fly.interfaces import Setpoint
 from fly.planner.moves import plan_move
-from fly.px4.sih_mocap import MOCAP_SETUP_PARAMS, SihTruthMocap
 from fly.px4.vehicle import Px4Config, Px4Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -197,43 +196,24 @@ def run_sim(stream, args, seed: int) -> dict:
             proc.communicate()
 
 
-class MocapFromTruth(SihTruthMocap):
-    """Motion capture for PX4 SITL from SIH's truth (:mod:`fly.px4.sih_mocap`, the bridge that
-    ``scripts/px4-sitl.sh start --mocap`` runs): HIL_STATE_QUATERNION on the GCS link (UDP 14550) back to PX4 as
-    ODOMETRY typed MAV_ESTIMATOR_TYPE_VISION, which EKF2 fuses with :data:`MOCAP_SETUP_PARAMS`."""
-
-    PARAMS = MOCAP_SETUP_PARAMS
-
-
 def run_px4(stream, args) -> dict:
     build = os.environ.get("PX4_SITL_DIR")
     if not build:
         raise SystemExit("bench_px4_sitl: set PX4_SITL_DIR to a PX4 build folder (../shared/px4-sitl/RECIPE.md)")
     script = ROOT / "scripts" / "px4-sitl.sh"
     env = dict(os.environ)
-    if args.mocap:  # its own run folder: the EKF2 parameters never touch the build's default rootfs
+    mode = ["--mocap"] if args.mocap else []
+    if args.mocap:  # its own run folder: the mocap set-up's parameters never touch the build's default rootfs
         env["PX4_SITL_RUN"] = str(args.mocap_run)
-    logdir = Path(env.get("PX4_SITL_RUN", Path(build) / "rootfs")) / "log"  # scripts/px4-sitl.sh's run folder
+    # scripts/px4-sitl.sh's run folder (--mocap: set up there, parameters and the truth->mocap bridge)
+    logdir = Path(env.get("PX4_SITL_RUN", Path(build) / "rootfs")) / "log"
     before = set(logdir.glob("*/*.ulg")) if logdir.exists() else set()
-    mocap = MocapFromTruth() if args.mocap else None
+    subprocess.run([str(script), "start", *mode, build], check=True, env=env)
     try:
-        if mocap is not None and not (args.mocap_run / "mocap-params-set").exists():
-            subprocess.run([str(script), "start", build], check=True, env=env)  # (GPS still on: it gets ready)
-            for k, v in MocapFromTruth.PARAMS:
-                subprocess.run([str(Path(build) / "bin" / "px4-param"), "set", k, v], check=True, cwd=args.mocap_run)
-            subprocess.run([str(Path(build) / "bin" / "px4-param"), "save"], check=True, cwd=args.mocap_run)
-            time.sleep(1.0)
-            subprocess.run([str(script), "stop", build], check=False, env=env)
-            (args.mocap_run / "mocap-params-set").write_text("EKF2 fuses vision (mocap), no GPS/baro\n")
-        subprocess.run([str(script), "start", build], check=True, env=env)
-        try:
-            res = fly_stream("udpin:0.0.0.0:14540", stream, args.settle_tol, args.settle_speed)
-        finally:
-            time.sleep(1.0)
-            subprocess.run([str(script), "stop", build], check=False, env=env)
+        res = fly_stream("udpin:0.0.0.0:14540", stream, args.settle_tol, args.settle_speed)
     finally:
-        if mocap is not None:
-            mocap.close()
+        time.sleep(1.0)
+        subprocess.run([str(script), "stop", *mode, build], check=False, env=env)
     new = sorted(set(logdir.glob("*/*.ulg")) - before, key=lambda p: p.stat().st_mtime)
     if new:
         res["ulog"] = str(new[-1])
@@ -257,6 +237,38 @@ def ekf_error_from_ulog(path) -> dict:
         out[f"ekf_{k}_air_std"] = float(np.std(e[~landed])) if np.any(~landed) else float("nan")
         out[f"ekf_{k}_ground_std"] = float(np.std(e[landed])) if np.any(landed) else float("nan")
     out["ekf_height_on_ground_at_boot_m"] = float(-lp["z"][0])
+    out.update(tilt_error_from_ulog(path, landed_at=(ld["timestamp"].astype(float), ld["landed"].astype(float))))
+    return out
+
+
+def _roll_pitch(q0, q1, q2, q3) -> tuple[np.ndarray, np.ndarray]:
+    roll = np.arctan2(2 * (q0 * q1 + q2 * q3), 1 - 2 * (q1 * q1 + q2 * q2))
+    return roll, np.arcsin(np.clip(2 * (q0 * q2 - q3 * q1), -1.0, 1.0))
+
+
+def tilt_error_from_ulog(path, landed_at) -> dict:
+    """EKF2's roll and pitch against SIH's true attitude in the air (deg): the std of the error, and of its part
+    below 0.5 Hz (what the position loop feels as a lateral disturbance g * error)."""
+    from pyulog import ULog
+    from scipy.signal import butter, filtfilt
+
+    u = ULog(str(path), ["vehicle_attitude", "vehicle_attitude_groundtruth"])
+    d = {x.name: x.data for x in u.data_list if x.multi_id == 0}
+    est, gt = d["vehicle_attitude"], d["vehicle_attitude_groundtruth"]
+    t = est["timestamp"].astype(float)
+    air = np.interp(t, *landed_at) < 0.5
+    if air.sum() < 200:
+        return {}
+    tg = gt["timestamp"].astype(float)
+    r_e, p_e = _roll_pitch(*(est[f"q[{i}]"] for i in range(4)))
+    r_g, p_g = _roll_pitch(*(np.interp(t, tg, gt[f"q[{i}]"]) for i in range(4)))
+    fs = 1e6 / float(np.median(np.diff(t)))
+    b, a = butter(2, 0.5 / (fs / 2))
+    out = {}
+    for name, e in (("roll", r_e - r_g), ("pitch", p_e - p_g)):
+        e = np.degrees(e[air])
+        out[f"ekf_{name}_err_deg_std"] = float(np.std(e))
+        out[f"ekf_{name}_err_below_0.5hz_deg_std"] = float(np.std(filtfilt(b, a, e - e.mean())))
     return out
 
 

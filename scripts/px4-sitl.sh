@@ -86,11 +86,14 @@ start)
   if [ "$mocap" = 1 ] && [ "$(cat "$run/mocap-params-set" 2>/dev/null || true)" != "EKF2 fuses vision (mocap), no GPS/baro: $params" ]; then
     # first mocap start in this folder (or other parameters than last time): boot once on GPS (it gets ready),
     # set EKF2's mocap parameters, save, stop
-    PX4_SITL_RUN=$run "$0" start "$dir" >/dev/null || die "PX4 did not start to set the mocap parameters" 1
+    # (with the bridge up: a folder set up before fuses vision only and gets ready on it)
+    stop_bridge >/dev/null; start_bridge
+    PX4_SITL_RUN=$run "$0" start "$dir" >/dev/null || { stop_bridge >/dev/null; die "PX4 did not start to set the mocap parameters" 1; }
     for kv in $params; do (cd "$run" && "$dir/bin/px4-param" set "${kv%%=*}" "${kv#*=}" >/dev/null); done
     (cd "$run" && "$dir/bin/px4-param" save >/dev/null)
     sleep 1
     PX4_SITL_RUN=$run "$0" stop "$dir" >/dev/null
+    stop_bridge >/dev/null
     echo "EKF2 fuses vision (mocap), no GPS/baro: $params" >"$run/mocap-params-set"
   fi
   if [ "$mocap" = 1 ]; then stop_bridge >/dev/null; start_bridge; fi

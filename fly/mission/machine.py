@@ -537,12 +537,15 @@ class GraspMission:
             if static:  # hold where the alignment ended: the plan starts from wherever we are,
                 return Setpoint.hold(t, p_hold, yaw_hold)  # so estimate noise must not stir the hover
             sp = replace(self._start_for(self._target_state(t, static)), t_s=t)
-            # the start moved (new estimate, end of the move): slide there at transit speed, no jump
+            # the start moved (new estimate, end of the move): slide there at transit speed, no jump, and say so in
+            # the velocity feed-forward: PX4 follows the velocity it is sent, and a position sliding one way under
+            # the start's own velocity the other way ran 0.6 m off on PX4 SITL (turntable, issue 17)
             expected = self._sp.p_world + sp.v_world * self.dt
             step = sp.p_world - expected
             n = float(np.linalg.norm(step))
             if n > ac.transit_speed_m_s * self.dt:
-                sp = replace(sp, p_world=expected + step / n * ac.transit_speed_m_s * self.dt)
+                slide = step / n * ac.transit_speed_m_s
+                sp = replace(sp, p_world=expected + slide * self.dt, v_world=sp.v_world + slide)
             return sp
 
         offset = SettleFilter(ac.settle_filter_s or 0.0)

@@ -1,5 +1,7 @@
 """The grasp mission's phases, gripper timing and aborts on a kinematic vehicle."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -242,3 +244,30 @@ def test_px4_flights_settle_on_the_position_loop_time_constant_unless_configured
     assert PX4_SETTLE_FILTER_S == pytest.approx(2.0 / 1.8)  # 2 / MPC_XY_VEL_P_ACC (PX4 default 1.8)
     mine = replace(cfg, mission=replace(cfg.mission, approach=replace(cfg.mission.approach, settle_filter_s=0.0)))
     assert with_px4_settle_filter(mine).mission.approach.settle_filter_s == 0.0
+
+
+def test_a_moving_start_that_jumps_is_slid_to_with_the_slide_in_the_velocity_feedforward():
+    """A moving target's aligned start can jump (a new estimate): the settle hold slides there at transit speed,
+    and the velocity it sends carries that slide, so position and velocity feed-forward agree (issue 17: PX4
+    followed the start's own velocity while the position slid the other way, 0.6 m off)."""
+    from fly.mission.machine import Phase
+
+    m, veh, _ = _mission(v_target=(0.1, 0.0, 0.0), track=True, speed=0.5)
+    jump = {"t": None}
+    predict = m.tracker.predict
+
+    def jumping(t):
+        est = predict(t)
+        if est is None or m.phase is not Phase.SETTLE:
+            return est
+        jump["t"] = jump["t"] if jump["t"] is not None else t
+        return replace(est, T_world_object=SE3(est.T_world_object.R, est.T_world_object.t + [0.0, 0.5, 0.0]))
+
+    m.tracker.predict = jumping
+    res = m.run()
+    assert res.completed, res.reason
+    t_aligned = next(e[0] for e in res.events if e[1] == "aligned")
+    sent = [sp for sp in veh.sent if jump["t"] + m.dt < sp.t_s < t_aligned]
+    rates = [(b.p_world - a.p_world) / (b.t_s - a.t_s) for a, b in zip(sent[:-1], sent[1:])]
+    assert max(np.linalg.norm(r - b.v_world) for r, b in zip(rates, sent[1:])) < 0.05
+    assert max(float(np.linalg.norm(r)) for r in rates) > 0.9  # it did slide, at the transit speed

@@ -1,5 +1,6 @@
-"""The grasp mission against real PX4 SITL (SIH quadrotor): success per speed, moving targets, PX4's own
-failsafes under injected faults, and analyze on the ULogs PX4 wrote. Marked px4_sitl (needs PX4_SITL_DIR)."""
+"""The grasp mission against real PX4 SITL (SIH quadrotor): success per speed and moving targets with the
+external-pose (mocap) set-up, an honest flight on SIH's own GPS estimate, PX4's own failsafes under injected
+faults, and analyze on the ULogs PX4 wrote. Marked px4_sitl (needs PX4_SITL_DIR)."""
 
 from __future__ import annotations
 
@@ -43,29 +44,24 @@ NAV_POSCTL, NAV_AUTO_LOITER, NAV_AUTO_RTL, NAV_OFFBOARD, NAV_AUTO_LAND = 2, 4, 5
 PX4_FAILSAFE_MODES = {NAV_POSCTL, NAV_AUTO_LOITER, NAV_AUTO_RTL, NAV_AUTO_LAND}
 
 
-@pytest.mark.parametrize("speed", [0.5, 1.25, 2.0])
-def test_grasp_mission_succeeds_against_px4(px4_sitl, speed, tmp_path):
-    res = run_px4_mission(
-        px4_sitl.url, target_pose=TARGET, speed=speed, allow_arm=True, out=tmp_path / "f", say=_silent
-    )
-    assert res.success, res.reason
-    meta = read_flight(tmp_path / "f").metadata
+HONEST_FAILURES = ("did not settle", "tracking error", "grasp missed:")
+
+
+def test_on_sih_gps_the_mission_flies_lands_and_judges_honestly(px4_sitl, tmp_path):
+    """On SIH's own GPS/baro/IMU estimate EKF2 holds PX4 0.1-0.25 m RMS about its setpoint at the observation and
+    aligned start (0.35 m/s of reported speed), even with the grasp's position tuning (benchmarks/RESULTS.md): more
+    than the 5.1 cm lateral bound allows, so no grasp can be promised there; the grasp set-up is the external pose,
+    as on the paper's drone (the mocap tests below). What this set-up must still give: a full flight that lands, a
+    verdict that never claims a grasp its estimate did not make, and the control loop at 50 Hz."""
+    res = run_px4_mission(px4_sitl.url, target_pose=TARGET, speed=0.5, allow_arm=True, out=tmp_path / "f", say=_silent)
+    f = read_flight(tmp_path / "f")
+    meta = f.metadata
+    assert "landed" in [e.name for e in f.events], [e.name for e in f.events]
+    if res.success:
+        assert meta["grasp"]["within_bounds"], meta["grasp"]
+    else:
+        assert res.reason.startswith(HONEST_FAILURES), res.reason
     assert meta["control_loop"]["rate_hz"] >= 49.0, meta["control_loop"]
-
-
-@pytest.mark.parametrize("motion", ["linear", "turntable"])
-def test_moving_virtual_target_is_grasped_against_px4(px4_sitl, motion, tmp_path):
-    res = run_px4_mission(
-        px4_sitl.url,
-        target_pose=TARGET,
-        speed=0.5,
-        allow_arm=True,
-        out=tmp_path / "f",
-        target_motion=motion,
-        say=_silent,
-    )
-    assert res.success, res.reason
-    assert read_flight(tmp_path / "f").metadata["target_motion"]["tracked"]
 
 
 # Mocap mode, as on the real drone: PX4's EKF2 fuses the pose a mocap bridge sends (here SIH's truth through
@@ -76,7 +72,9 @@ def test_grasp_mission_succeeds_against_px4_on_mocap(px4_sitl_mocap, speed, tmp_
         px4_sitl_mocap.url, target_pose=TARGET, speed=speed, allow_arm=True, out=tmp_path / "f", say=_silent
     )
     assert res.success, res.reason
-    assert read_flight(tmp_path / "f").metadata["control_loop"]["rate_hz"] >= 49.0
+    meta = read_flight(tmp_path / "f").metadata
+    assert meta["control_loop"]["rate_hz"] >= 49.0, meta["control_loop"]
+    assert meta["grasp"]["within_bounds"] and meta["grasp"]["judged_from"].startswith("vehicle estimate")
 
 
 @pytest.mark.parametrize("motion", ["linear", "turntable"])
@@ -91,12 +89,13 @@ def test_moving_virtual_target_is_grasped_against_px4_on_mocap(px4_sitl_mocap, m
         say=_silent,
     )
     assert res.success, res.reason
+    assert read_flight(tmp_path / "f").metadata["target_motion"]["tracked"]
 
 
 # The fault tests check PX4's failsafes and the mission's reaction, not tracking: their mission must stay in
 # the air until the fault. On SIH's GPS/IMU estimate PX4 wanders 0.4 m RMS around its own setpoint
 # (benchmarks/RESULTS.md), which trips the default settle and tracking limits first, so these flights use
-# limits above that wander (the default limits' own test is test_grasp_mission_succeeds_against_px4).
+# limits above that wander (the default limits' own tests are the mocap ones).
 FAULT_CONFIG = """mission:
   approach:
     settle_tolerance_m: 0.8
