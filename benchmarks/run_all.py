@@ -18,6 +18,7 @@ import sys
 import time
 
 HERE = pathlib.Path(__file__).resolve().parent
+NEEDS_PX4_SITL = {"bench_px4_sitl", "bench_px4_sitl_missions"}  # fly a real PX4 SITL build ($PX4_SITL_DIR)
 
 
 def main() -> int:
@@ -40,6 +41,9 @@ def main() -> int:
     failed = []
     for s in scripts:
         print(f"\n=== {s.stem} ===", flush=True)
+        if s.stem in NEEDS_PX4_SITL and not os.environ.get("PX4_SITL_DIR"):
+            print(f"--- {s.stem}: skipped, PX4_SITL_DIR is not set (a PX4 SITL build: ../shared/px4-sitl/RECIPE.md)")
+            continue
         t0 = time.perf_counter()
         # as modules from the repository root: bench_analyze imports the tests' synthetic log writers (tests.analyze)
         rc = subprocess.call([sys.executable, "-m", f"benchmarks.{s.stem}"], env=env, cwd=HERE.parent)
