@@ -11,7 +11,8 @@
 # (fly/px4/sih_mocap.py MOCAP_SETUP_PARAMS: EKF2_EV_CTRL 15, EKF2_HGT_REF vision, GPS/baro off, EKF2 noise model,
 # the grasp's MPC_XY_* position tuning), and the bridge
 # `python -m fly.px4.sih_mocap` (SIH's truth -> PX4 as vision ODOMETRY) runs beside PX4, started before it and
-# stopped after it by its own PID. PYTHON picks its interpreter (default: the project's .venv, else python3).
+# stopped after it by its own PID (PX4_SITL_MOCAP_ARGS passes it options, e.g. --no-velocity for pose only).
+# PYTHON picks its interpreter (default: the project's .venv, else python3).
 # PX4 sends offboard MAVLink to UDP 14540 (`softdrone fly mission --connect udpin:0.0.0.0:14540`) and
 # logs ULogs under BUILD_DIR/rootfs/log/. Both set-ups give SIH the soft drone's drag (SIH_AIRFRAME_PARAMS).
 # How to build it: ../shared/px4-sitl/RECIPE.md.
@@ -115,7 +116,13 @@ start)
     if grep -q "Ready for takeoff" "$log" 2>/dev/null; then
       # SIH's airframe as the soft drone (fly/px4/sih_mocap.py SIH_AIRFRAME_PARAMS), live: SIH reads updates
       airframe=$(cd "$root" && PYTHONPATH="$root" "$py" -c 'from fly.px4.sih_mocap import SIH_AIRFRAME_PARAMS as P, params_line; print(params_line(P))')
-      for kv in $airframe; do (cd "$run" && "$dir/bin/px4-param" set "${kv%%=*}" "${kv#*=}" >/dev/null) || die "could not set ${kv%%=*} on PX4" 1; done
+      for kv in $airframe; do
+        if ! (cd "$run" && "$dir/bin/px4-param" set "${kv%%=*}" "${kv#*=}" >/dev/null); then
+          kill -TERM "$pid" 2>/dev/null || true; sleep 2; kill -KILL "$pid" 2>/dev/null || true
+          rm -f "$pidfile"; [ "$mocap" = 1 ] && stop_bridge
+          die "could not set ${kv%%=*} on PX4 (log $log); stopped it" 1
+        fi
+      done
       echo "px4-sitl: PX4 SIH running, PID $pid, ready for take-off; MAVLink offboard on udp 14540; log $log; ULogs in $run/log/"
       [ "$mocap" = 1 ] && echo "px4-sitl: EKF2 on mocap from SIH's truth (bridge PID $(cat "$bridge_pidfile"), log $bridge_log)"
       exit 0
