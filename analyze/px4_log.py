@@ -142,3 +142,32 @@ def grab_commands_on_the_ground(data: dict, start_us: int = 0) -> int:
     if not cands:
         return 0
     return int(np.sum(~in_the_air(data, np.array([t for t, _ in cands]), start_us)[0]))
+
+
+def roll_pitch_deg(q0, q1, q2, q3) -> tuple[np.ndarray, np.ndarray]:
+    """Roll and pitch (deg) of PX4 attitude quaternions (w, x, y, z; FRD body in NED)."""
+    roll = np.arctan2(2 * (q0 * q1 + q2 * q3), 1 - 2 * (q1 * q1 + q2 * q2))
+    return np.degrees(roll), np.degrees(np.arcsin(np.clip(2 * (q0 * q2 - q3 * q1), -1.0, 1.0)))
+
+
+def tilt_estimate_error_deg(att: dict, att_truth: dict, keep: np.ndarray, below_hz: float = 0.5) -> dict:
+    """EKF2's roll and pitch (``vehicle_attitude``) against a true attitude (SIH's ``vehicle_attitude_groundtruth``)
+    over the samples of ``att`` where ``keep``: the std of each error (deg) and of its part below ``below_hz``
+    (a zero-phase 2nd-order Butterworth), which a position loop feels as a slow lateral disturbance g * error.
+    Empty when fewer than 200 samples are kept."""
+    from scipy.signal import butter, filtfilt
+
+    t = att["timestamp"].astype(float)
+    keep = np.asarray(keep, dtype=bool)
+    if keep.sum() < 200:
+        return {}
+    tg = att_truth["timestamp"].astype(float)
+    r_e, p_e = roll_pitch_deg(*(att[f"q[{i}]"][keep] for i in range(4)))
+    r_g, p_g = roll_pitch_deg(*(np.interp(t[keep], tg, att_truth[f"q[{i}]"]) for i in range(4)))
+    fs = 1e6 / float(np.median(np.diff(t[keep])))
+    b, a = butter(2, below_hz / (fs / 2))
+    out = {}
+    for name, err in (("roll", r_e - r_g), ("pitch", p_e - p_g)):
+        out[f"ekf_{name}_err_deg_std"] = float(np.std(err))
+        out[f"ekf_{name}_err_below_{below_hz:g}hz_deg_std"] = float(np.std(filtfilt(b, a, err - err.mean())))
+    return out

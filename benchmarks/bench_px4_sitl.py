@@ -241,35 +241,17 @@ def ekf_error_from_ulog(path) -> dict:
     return out
 
 
-def _roll_pitch(q0, q1, q2, q3) -> tuple[np.ndarray, np.ndarray]:
-    roll = np.arctan2(2 * (q0 * q1 + q2 * q3), 1 - 2 * (q1 * q1 + q2 * q2))
-    return roll, np.arcsin(np.clip(2 * (q0 * q2 - q3 * q1), -1.0, 1.0))
-
-
 def tilt_error_from_ulog(path, landed_at) -> dict:
-    """EKF2's roll and pitch against SIH's true attitude in the air (deg): the std of the error, and of its part
-    below 0.5 Hz (what the position loop feels as a lateral disturbance g * error)."""
+    """EKF2's roll and pitch against SIH's true attitude in the air (:func:`analyze.px4_log.tilt_estimate_error_deg`)."""
     from pyulog import ULog
-    from scipy.signal import butter, filtfilt
+
+    from analyze.px4_log import tilt_estimate_error_deg
 
     u = ULog(str(path), ["vehicle_attitude", "vehicle_attitude_groundtruth"])
     d = {x.name: x.data for x in u.data_list if x.multi_id == 0}
-    est, gt = d["vehicle_attitude"], d["vehicle_attitude_groundtruth"]
-    t = est["timestamp"].astype(float)
-    air = np.interp(t, *landed_at) < 0.5
-    if air.sum() < 200:
-        return {}
-    tg = gt["timestamp"].astype(float)
-    r_e, p_e = _roll_pitch(*(est[f"q[{i}]"] for i in range(4)))
-    r_g, p_g = _roll_pitch(*(np.interp(t, tg, gt[f"q[{i}]"]) for i in range(4)))
-    fs = 1e6 / float(np.median(np.diff(t)))
-    b, a = butter(2, 0.5 / (fs / 2))
-    out = {}
-    for name, e in (("roll", r_e - r_g), ("pitch", p_e - p_g)):
-        e = np.degrees(e[air])
-        out[f"ekf_{name}_err_deg_std"] = float(np.std(e))
-        out[f"ekf_{name}_err_below_0.5hz_deg_std"] = float(np.std(filtfilt(b, a, e - e.mean())))
-    return out
+    att = d["vehicle_attitude"]
+    air = np.interp(att["timestamp"].astype(float), *landed_at) < 0.5
+    return tilt_estimate_error_deg(att, d["vehicle_attitude_groundtruth"], air)
 
 
 FIGURES = ("takeoff_s", "settle_s", "landing_s", "track_rms_m", "track_p95_m", "hover_rms_xy_m", "hover_speed_rms_m_s")

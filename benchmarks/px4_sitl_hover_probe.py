@@ -92,15 +92,10 @@ def fly_hover(build: Path, run: Path, mocap: bool, params: list[tuple[str, str]]
     return new[-1]
 
 
-def _roll_pitch(q):
-    q0, q1, q2, q3 = q
-    roll = np.arctan2(2 * (q0 * q1 + q2 * q3), 1 - 2 * (q1 * q1 + q2 * q2))
-    return np.degrees(roll), np.degrees(np.arcsin(np.clip(2 * (q0 * q2 - q3 * q1), -1.0, 1.0)))
-
-
 def hover_figures(ulog: Path, height_m: float, skip_s: float, window_s: float) -> dict:
     from pyulog import ULog
-    from scipy.signal import butter, filtfilt
+
+    from analyze.px4_log import tilt_estimate_error_deg
 
     u = ULog(str(ulog))
     d = {x.name: x.data for x in u.data_list if x.multi_id == 0}
@@ -125,19 +120,13 @@ def hover_figures(ulog: Path, height_m: float, skip_s: float, window_s: float) -
     for k in ("vx", "vy"):
         out[f"truth_{k}_rms_m_s"] = float(np.sqrt(np.mean(at(gt, k)[w] ** 2)))
         out[f"est_{k}_rms_m_s"] = float(np.sqrt(np.mean(est[k][w] ** 2)))
-    att, att_gt = d["vehicle_attitude"], d["vehicle_attitude_groundtruth"]
+    att = d["vehicle_attitude"]
     ta = att["timestamp"].astype(float)
-    wa = (ta >= t0) & (ta <= t0 + window_s * 1e6)
-    r_e, p_e = _roll_pitch([att[f"q[{i}]"][wa] for i in range(4)])
-    r_g, p_g = _roll_pitch([np.interp(ta[wa], att_gt["timestamp"].astype(float), att_gt[f"q[{i}]"]) for i in range(4)])
-    fs = 1e6 / float(np.median(np.diff(ta[wa])))
-    b, a = butter(2, 0.5 / (fs / 2))
-    for name, err in (("roll", r_e - r_g), ("pitch", p_e - p_g)):
-        out[f"ekf_{name}_err_deg_std"] = float(np.std(err))
-        out[f"ekf_{name}_err_below_0.5hz_deg_std"] = float(np.std(filtfilt(b, a, err - err.mean())))
-    out["params"] = {
-        k: float(v) for k, v in u.initial_parameters.items() if k.startswith(("MPC_XY", "EKF2_", "SIH_KDV"))
-    }
+    in_window = (ta >= t0) & (ta <= t0 + window_s * 1e6)
+    out.update(tilt_estimate_error_deg(att, d["vehicle_attitude_groundtruth"], in_window))
+    shown = ("MPC_XY_P", "MPC_XY_VEL_P_ACC", "MPC_XY_VEL_I_ACC", "MPC_XY_VEL_D_ACC", "EKF2_EV_CTRL", "EKF2_GPS_CTRL")
+    shown += ("EKF2_EVP_NOISE", "EKF2_ACC_NOISE", "EKF2_GYR_NOISE", "SIH_KDV")
+    out["params"] = {k: float(u.initial_parameters[k]) for k in shown if k in u.initial_parameters}
     return out
 
 
