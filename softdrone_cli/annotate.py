@@ -1,11 +1,11 @@
-"""`softdrone annotate`: Rosbags with a checkerboard -> COCO keypoint dataset (inspect, calibrate, label, run, synth)."""
+"""`softdrone annotate`: Rosbags with a checkerboard -> COCO keypoint dataset (inspect, calibrate, label, run, synth, merge)."""
 
 import typer
 
 from . import annotate_label, annotate_run, annotate_synth
 
 app = typer.Typer(
-    help="Rosbags with a checkerboard -> COCO keypoint dataset (inspect, calibrate, label, run, synth).",
+    help="Rosbags with a checkerboard -> COCO keypoint dataset (inspect, calibrate, label, run, synth, merge).",
     no_args_is_help=True,
 )
 

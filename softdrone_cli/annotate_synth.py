@@ -110,3 +110,21 @@ def register(app: typer.Typer) -> None:
         if res.coco is not None:
             paths["coco"] = res.coco
         print_outputs(f"rendered {res.frames} frames", paths)
+
+    @app.command("merge")
+    def merge(
+        out: pathlib.Path = typer.Argument(..., help="Output folder of the merged COCO dataset."),
+        datasets: list[pathlib.Path] = typer.Argument(..., help="Two or more single-object COCO dataset folders."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Replace OUT if it exists."),
+    ) -> None:
+        """Merge single-object COCO datasets into one, for one network over several objects.
+
+        Keypoints are named OBJECT/KEYPOINT; an image labels only its own object's keypoints. The flight
+        stage picks the flown object's channels by name.
+
+        Example: softdrone annotate merge data/all data/medkit data/box data/bottle
+        """
+        from annotate.merge import merge_datasets
+
+        ds = merge_datasets(out, list(datasets), overwrite=overwrite)
+        print_outputs(f"merged {len(datasets)} datasets", {"coco": ds})

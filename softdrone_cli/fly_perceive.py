@@ -19,7 +19,9 @@ def register(app: typer.Typer) -> None:
         ),
         object_name: str = typer.Option("medkit", "--object", help="Target: medkit, box, bottle or an object YAML."),
         model: pathlib.Path = typer.Option(
-            None, "--model", help="Exported keypoint model (model.json or its run dir)."
+            None,
+            "--model",
+            help="Exported keypoint model (model.json or its run dir; default: the shipped one of the object).",
         ),
         oracle: pathlib.Path = typer.Option(
             None, "--oracle", help="Use oracle keypoints from this ground-truth sidecar (truth.json)."

@@ -92,7 +92,9 @@ def register(app: typer.Typer) -> None:
         target_pose: Optional[str] = typer.Option(
             None, "--target-pose", help="Virtual target X,Y,Z,YAW (world ENU from take-off; m, rad)."
         ),
-        model: Optional[pathlib.Path] = typer.Option(None, "--model", help="model.json of `softdrone train export`."),
+        model: Optional[pathlib.Path] = typer.Option(
+            None, "--model", help="model.json of `softdrone train export` (default: the shipped one of the object)."
+        ),
         gripper: str = typer.Option("sim", "--gripper", help="sim | serial:PORT[:BAUD] | gpio[:CHIP:B1:B0]"),
         gripper_states: Optional[pathlib.Path] = typer.Option(
             None, "--gripper-states", help="Winch angles per state (default: the shipped file)."

@@ -22,10 +22,14 @@ def register(app: typer.Typer) -> None:
         target: str = typer.Option(None, "--target", help="Target motion: static (default), linear or turntable."),
         target_speed: float = typer.Option(None, "--target-speed", help="Linear walker / turntable speed (m/s)."),
         keypoints: str = typer.Option(
-            None, "--keypoints", help="oracle or model (default: model with --model, else oracle)."
+            None,
+            "--keypoints",
+            help="model, oracle (the ablation) or auto (default: the shipped detector in vision mode, else oracle).",
         ),
         model: pathlib.Path = typer.Option(
-            None, "--model", help="Exported keypoint model (model.json or its run dir)."
+            None,
+            "--model",
+            help="Exported keypoint model (model.json or its run dir; default: the shipped one of the object).",
         ),
         render: bool = typer.Option(None, "--render/--no-render", help="Render camera images (default: with --model)."),
         config: pathlib.Path = typer.Option(
@@ -112,8 +116,14 @@ def register(app: typer.Typer) -> None:
             "--sweep",
             help="Sweep one config key: SECTION.KEY=V1,V2,... (any key --set reaches), one table row per value.",
         ),
-        keypoints: str = typer.Option(None, "--keypoints", help="oracle or model (default: model with --model)."),
-        model: pathlib.Path = typer.Option(None, "--model", help="Exported keypoint model for --keypoints model."),
+        keypoints: str = typer.Option(
+            None,
+            "--keypoints",
+            help="model, oracle (the ablation) or auto (default: the shipped detector in vision mode).",
+        ),
+        model: pathlib.Path = typer.Option(
+            None, "--model", help="Exported keypoint model (default: the shipped one of the object)."
+        ),
         jobs: int = typer.Option(1, "--jobs", help="Flights in parallel (processes; with --ray local: its CPUs)."),
         ray: str = typer.Option(
             None,
@@ -143,7 +153,7 @@ def register(app: typer.Typer) -> None:
         from fly.app.campaign import run_campaign
         from fly.app.config import parse_sets
 
-        kp = keypoints or ("model" if model is not None else "oracle")
+        kp = keypoints or ("model" if model is not None else "auto")
         res = run_campaign(
             parse_list(objects) if objects else None,
             parse_floats(speeds, what="--speeds") if speeds else None,

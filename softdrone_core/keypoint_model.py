@@ -10,8 +10,9 @@ on the backend, onnxruntime or torch.
 
     schema            "softdrone.model/1"
     architecture      "resnet18_baseline_att" (trt_pose)
-    object            object name (e.g. "medkit")
-    keypoint_names    [C names], the cmap channel order
+    object            object name (e.g. "medkit"; "medkit+box+bottle" for one network over several)
+    keypoint_names    [C names], the cmap channel order ("<object>/<keypoint>" for a network
+                      over several objects: see object_channels)
     skeleton          [[a, b], ...] 0-based links; the paf has 2 channels per link
     input_size        [W, H] of the network input (e.g. [912, 256])
     crop              "bottom_half" | "full": rule for images of another size
@@ -58,6 +59,34 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)  # trt_pose / torchvision ImageNet statist
 IMAGENET_STD = (0.229, 0.224, 0.225)
 CROPS = ("bottom_half", "full")
 METADATA_FILE = "model.json"
+OBJECT_SEPARATOR = "/"  # a network over several objects names its channels "<object>/<keypoint>"
+
+
+def object_channels(model_names, object_name: str, object_keypoints) -> tuple[list[int], list[str]]:
+    """The cmap channel of each of the object's keypoints, in the object's order, and the ones missing.
+
+    A channel named ``<object>/<keypoint>`` (a network over several objects, :mod:`annotate.merge`)
+    is preferred to a bare ``<keypoint>`` (a single-object network); ``missing`` lists the object's
+    keypoints that have neither (``channels`` then omits them).
+    """
+    index = {n: i for i, n in enumerate(model_names)}
+    channels, missing = [], []
+    for k in object_keypoints:
+        i = index.get(f"{object_name}{OBJECT_SEPARATOR}{k}", index.get(k))
+        if i is None:
+            missing.append(k)
+        else:
+            channels.append(i)
+    return channels, missing
+
+
+def model_objects(model_names) -> list[str]:
+    """The objects a network over several objects covers, in channel order (``[]`` for a single-object one)."""
+    out: list[str] = []
+    for n in model_names:
+        if OBJECT_SEPARATOR in n and (o := n.split(OBJECT_SEPARATOR, 1)[0]) not in out:
+            out.append(o)
+    return out
 
 
 def make_pixel_map(crop: str, src_size: tuple[int, int], input_size: tuple[int, int]) -> PixelMap:

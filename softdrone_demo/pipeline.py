@@ -31,6 +31,9 @@ DEMO_OBJECT = "medkit"
 DEMO_SPEED_M_S = 0.5  # the paper's slowest grasp speed (10/10 successes with the med-kit)
 LABELLED_FRAMES = 3  # issue 3 acceptance: three labelled frames with +-1 px clicks
 MODEL_MAX_MEDIAN_PX = 8.0  # use the trained detector in flight only below this median keypoint error (px)
+MODEL_MIN_DETECTION_RATE = 0.9  # ... and at this detection rate on the demo's val frames (issue 13)
+FINE_TUNE_LR = 2e-4  # ours: a fifth of trt_pose's 1e-3, so a minute on 60 frames adapts rather than overwrites
+SHIPPED_STDEV = 0.075  # the cmap sigma the shipped models were trained with (scripts/build_models.sh)
 
 
 @dataclass
@@ -132,29 +135,44 @@ def run_demo(
         return {"dataset": pathlib.Path(ctx["dataset"])}, notes
 
     def train():
+        from softdrone_core.objects import load_object
+        from softdrone_core.shipped_models import shipped_model_for
         from train.api import run_eval, run_export, run_fit
 
-        fit = run_fit(
-            ctx["dataset"],
-            out / "train",
-            epochs=40,
-            input_size=(224, 128),
-            upsample_channels=64,
-            batch_size=8,
-            max_minutes=train_minutes,
-            seed=seed,
-            workers=0,
-            progress=False,
-            stdev=0.075,
-        )  # wider peaks than trt_pose's 0.025: learns in minutes on a CPU (train issue notes)
+        obj = load_object(DEMO_OBJECT)
+        shipped = shipped_model_for(obj.name, obj.keypoint_names)
+        common = dict(epochs=40, batch_size=8, max_minutes=train_minutes, seed=seed, workers=0, progress=False)
+        if shipped is not None:  # trt_pose's transfer-learning path: fine-tune the shipped detector on this scene
+            fit = run_fit(
+                ctx["dataset"],
+                out / "train",
+                init=shipped,
+                stdev=SHIPPED_STDEV,
+                overrides={"lr": FINE_TUNE_LR, "lr_steps": ()},
+                **common,
+            )
+        else:  # wider peaks than trt_pose's 0.025: learns in minutes on a CPU (train issue notes)
+            fit = run_fit(
+                ctx["dataset"], out / "train", input_size=(224, 128), upsample_channels=64, stdev=0.075, **common
+            )
         exp = run_export(out / "train", out / "model", formats=("onnx",))
         ev = run_eval(out / "train", ctx["dataset"], progress=False)
         ctx["model"] = exp.metadata_json
         ctx["eval"] = ev
+        ctx["shipped_model"] = None if shipped is None else str(shipped)
         notes = [
-            f"{fit.epochs_completed} epochs at {fit.train_images_per_s:.1f} images/s"
+            (f"fine-tuned the shipped detector {shipped}: " if shipped is not None else "trained from scratch: ")
+            + f"{fit.epochs_completed} epochs at {fit.train_images_per_s:.1f} images/s"
             + (" (time budget reached)" if fit.stopped_by_time else "")
         ]
+        before, after = fit.initial_val_metrics, fit.final_val_metrics
+        if before and after:
+            ctx["fine_tune"] = {"before": before, "after": after}
+            notes.append(
+                f"val median error {_px(before.get('val_median_px'))} -> {_px(after.get('val_median_px'))}, "
+                f"detection rate {before.get('val_detection_rate', 0.0):.2f} -> {after.get('val_detection_rate', 0.0):.2f}"
+                + (" (before = the shipped model on this scene)" if shipped is not None else "")
+            )
         notes += [f"{k}: {v}" for k, v in _metrics(ev).items()]
         return {"run": pathlib.Path(out / "train"), "model": pathlib.Path(exp.metadata_json)}, notes
 
@@ -162,15 +180,16 @@ def run_demo(
         from fly.app.campaign import run_sim
 
         m = _metrics(ctx["eval"])
-        med = m.get("median_error_px")
-        use_model = med is not None and med <= MODEL_MAX_MEDIAN_PX
+        med, rate = m.get("median_error_px"), m.get("detection_rate", 0.0)
+        use_model = med is not None and med <= MODEL_MAX_MEDIAN_PX and rate >= MODEL_MIN_DETECTION_RATE
         why = (
-            f"val median error {med:.1f} px > {MODEL_MAX_MEDIAN_PX} px"
+            f"val median error {med:.1f} px (limit {MODEL_MAX_MEDIAN_PX} px), detection rate {rate:.2f} "
+            f"(needs {MODEL_MIN_DETECTION_RATE})"
             if med is not None
-            else f"it detected no keypoints on the validation images, detection rate {m.get('detection_rate', 0.0):.2f}"
+            else f"it detected no keypoints on the validation images, detection rate {rate:.2f}"
         )
         note = (
-            f"keypoints from the trained detector (val median error {med:.1f} px)"
+            f"keypoints from the trained detector (val median error {med:.1f} px, detection rate {rate:.2f})"
             if use_model
             else f"keypoints from the oracle: the {train_minutes:g}-minute CPU detector is too weak to fly ({why}); "
             "train longer (softdrone train fit) and pass --model to fly sim"
@@ -185,16 +204,32 @@ def run_demo(
             out=out / "flight",
         )
         ctx["flight"] = r
+        ctx["flight_keypoints"] = "model" if use_model else "oracle"
         outcome = "success" if r.success else f"failure: {r.reason}"
         ctx["outcome"] = outcome
-        return {"flight log": pathlib.Path(r.log_dir)}, [note, f"outcome: {outcome}"]
+        notes = [note]
+        kp = _flight_keypoint_error(pathlib.Path(r.log_dir))
+        if kp:
+            ctx["flight_keypoint_error"] = kp
+            notes.append(
+                f"in-flight keypoints vs the renderer's truth: median {_px(kp.get('median_px_at_912'))} at the "
+                f"912x256 scale ({_px(kp.get('median_px'))} in the {kp.get('camera_width_px')} px camera), "
+                f"detection rate {kp.get('detection_rate') or 0.0:.2f} over {kp.get('frames')} frames"
+            )
+        notes.append(f"outcome: {outcome}")
+        return {"flight log": pathlib.Path(r.log_dir)}, notes
 
     def analyze():
         from analyze.report import run_report
 
         r = run_report([ctx["flight"].log_dir], out / "report")
         outs = {"report": pathlib.Path(r.md_path), "summary": pathlib.Path(r.json_path)}
-        return outs, [f"{len(r.plots)} plots"]
+        notes = [f"{len(r.plots)} plots"]
+        pose = _target_pose_error(pathlib.Path(r.json_path))
+        if pose:
+            ctx["target_pose_error_at_plan"] = pose
+            notes.append("target pose at planning vs the renderer's truth: " + pose["text"])
+        return outs, notes
 
     for name, fn in (
         ("render a sample scene", synth),
@@ -212,6 +247,11 @@ def run_demo(
         "outcome": ctx.get("outcome"),
         "annotation_error_vs_truth": ctx.get("annotation_error"),
         "detector_metrics": _metrics(ctx["eval"]) if "eval" in ctx else None,
+        "shipped_model": ctx.get("shipped_model"),
+        "fine_tune": ctx.get("fine_tune"),
+        "flight_keypoints": ctx.get("flight_keypoints"),
+        "flight_keypoint_error": ctx.get("flight_keypoint_error"),
+        "target_pose_error_at_plan": ctx.get("target_pose_error_at_plan"),
         "steps": [s.__dict__ for s in steps],
     }
     write_json(out / "summary.json", summary)
@@ -315,3 +355,39 @@ def _metrics(ev: Any) -> dict[str, float]:
 
 def load_summary(path: pathlib.Path) -> dict:
     return json.loads(pathlib.Path(path).read_text())
+
+
+def _px(v: Any) -> str:
+    return f"{v:.1f} px" if isinstance(v, (int, float)) and math.isfinite(v) else "- (nothing detected)"
+
+
+def _flight_keypoint_error(flight_dir: pathlib.Path) -> dict | None:
+    """The flight's in-flight keypoint errors against the renderer's truth (its metadata's details)."""
+    from softdrone_core.flight_metadata import read_flight_metadata
+
+    try:
+        meta = read_flight_metadata(flight_dir)
+    except InputError:
+        return None
+    kp = (meta.details or {}).get("keypoint_error")
+    return kp if isinstance(kp, dict) and kp.get("frames") else None
+
+
+def _target_pose_error(report_json: pathlib.Path) -> dict | None:
+    """The report's target-pose error at planning time (estimate - truth, grasp frame), as the demo prints it."""
+    rows = (load_summary(report_json).get("tables") or {}).get("pose") or []
+    if not rows:
+        return None
+    r = rows[0]
+    m = r["mean_m"]
+    text = (
+        f"{100 * m['longitudinal']:+.1f} / {100 * m['lateral']:+.1f} / {100 * m['vertical']:+.1f} cm "
+        f"(longitudinal / lateral / vertical), rotation {r['rotation_mean_deg']:.1f} deg, "
+        f"|yaw| {r['yaw_mean_deg']:.1f} deg (paper: at most 5 cm, < 10 deg, yaw about 6 deg)"
+    )
+    return {
+        "translation_m": m,
+        "rotation_deg": r["rotation_mean_deg"],
+        "yaw_deg": r["yaw_mean_deg"],
+        "text": text,
+    }

@@ -7,6 +7,31 @@ import pytest
 
 os.environ.setdefault("SOFTDRONE_PROGRESS", "0")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# Flights here fly oracle keypoints unless a test asks for a model: the shipped detectors (sample_data/models)
+# render and run a network every frame, which the tests of the rest of the chain do not need. The tests about
+# the shipped models use the `shipped_models` fixture (the real folder).
+_CALLER_MODELS_DIR = os.environ.get("SOFTDRONE_MODELS_DIR")
+if _CALLER_MODELS_DIR is None:
+    import tempfile
+
+    os.environ["SOFTDRONE_MODELS_DIR"] = tempfile.mkdtemp(prefix="softdrone-no-models-")
+
+
+@pytest.fixture
+def shipped_models(monkeypatch):
+    """The shipped-model folder (sample_data/models, or the caller's SOFTDRONE_MODELS_DIR) for this test: the
+    listed model.json files; skips when none is built."""
+    from softdrone_core.shipped_models import models_dir
+    from softdrone_core.shipped_models import shipped_models as listed
+
+    if _CALLER_MODELS_DIR is None:
+        monkeypatch.delenv("SOFTDRONE_MODELS_DIR")
+    else:
+        monkeypatch.setenv("SOFTDRONE_MODELS_DIR", _CALLER_MODELS_DIR)
+    found = listed()
+    if not found:
+        pytest.skip(f"no shipped models under {models_dir()} (make models)")
+    return found
 
 
 @pytest.fixture

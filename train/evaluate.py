@@ -32,7 +32,14 @@ from torch import nn
 
 from softdrone_core.coco import oks_sigmas
 from softdrone_core.io import atomic_output_dir, write_json
-from softdrone_core.keypoint_model import make_pixel_map, normalize_image, parse_cmap
+from softdrone_core.keypoint_model import (
+    OBJECT_SEPARATOR,
+    make_pixel_map,
+    model_objects,
+    normalize_image,
+    object_channels,
+    parse_cmap,
+)
 from softdrone_core.progress import track
 
 from .config import EvalConfig
@@ -269,6 +276,9 @@ def evaluate(
         except Exception as exc:  # noqa: BLE001 - a non-standard COCO file must not lose the other metrics
             metrics["coco"] = {"AP": None, "note": f"pycocotools failed: {type(exc).__name__}: {exc}"}
     rows = by_distance(pred, cfg)
+    per_object = per_object_metrics(pred, split.keypoint_names, coco_file, cfg)
+    if per_object:
+        metrics["per_object"] = per_object
     files: dict = {}
     if out is not None:
         with atomic_output_dir(out, overwrite) as tmp:
@@ -287,6 +297,55 @@ def evaluate(
             names = [p.name for p in tmp.iterdir()]
         files = {n: pathlib.Path(out) / n for n in sorted(names)}
     return EvalResult(metrics, rows, pathlib.Path(out) if out else None, files)
+
+
+def subset(pred: Predictions, images: np.ndarray, channels: list[int]) -> Predictions:
+    """The predictions of some images (boolean mask) and channels."""
+    return Predictions(
+        pred.image_ids[images],
+        pred.uv_pred_px[images][:, channels],
+        pred.confidence[images][:, channels],
+        pred.uv_gt_px[images][:, channels],
+        pred.uv_pred_ref[images][:, channels],
+        pred.uv_gt_ref[images][:, channels],
+        pred.distance_m[images],
+    )
+
+
+def per_object_metrics(
+    pred: Predictions, keypoint_names, coco_file: pathlib.Path | None, cfg: EvalConfig
+) -> dict[str, dict]:
+    """For a network over several objects (channels ``<object>/<keypoint>``): every metric per object, on the
+    images that label that object and its channels only; ``confusions`` counts the other objects' channels
+    firing in those images. ``{}`` for a single-object network."""
+    out: dict[str, dict] = {}
+    for obj in model_objects(keypoint_names):
+        ch, _ = object_channels(
+            keypoint_names,
+            obj,
+            [n.split(OBJECT_SEPARATOR, 1)[1] for n in keypoint_names if n.startswith(obj + OBJECT_SEPARATOR)],
+        )
+        others = [i for i in range(len(keypoint_names)) if i not in ch]
+        images = np.isfinite(pred.uv_gt_ref[:, ch]).all(-1).any(-1)
+        if not images.any():
+            continue
+        sub = subset(pred, images, ch)
+        m = keypoint_metrics(sub.uv_pred_ref, sub.uv_gt_ref, cfg.pck_px)
+        m["images"] = int(images.sum())
+        m["confusions"] = int(np.isfinite(pred.uv_pred_ref[images][:, others]).all(-1).sum())
+        if coco_file is not None:
+            try:  # OKS only counts labelled keypoints, so the image subset is this object's AP
+                m["coco"] = coco_keypoint_ap(
+                    coco_file,
+                    subset(pred, images, list(range(len(keypoint_names)))),
+                    _category_id(coco_file),
+                    cfg.oks_sigma,
+                )
+            except Exception as exc:  # noqa: BLE001 - as in evaluate()
+                m["coco"] = {"AP": None, "note": f"pycocotools failed: {type(exc).__name__}: {exc}"}
+        m["by_distance"] = by_distance(sub, cfg)
+        out[obj] = m
+    return out
 
 
 def _category_id(coco_file: pathlib.Path) -> int:

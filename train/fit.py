@@ -356,9 +356,11 @@ def _fit(
     train_split, val_split = load_dataset(dataset)  # bad data fails before the run dir is touched
     init = None
     if cfg.init and not resume:  # a refused --init fails before the run dir is touched too
-        from .init_weights import load_init, reconcile
+        from .init_weights import load_init, narrow_to_object, reconcile
 
-        init = load_init(cfg.init)
+        init = narrow_to_object(
+            load_init(cfg.init), train_split.object_name, train_split.keypoint_names, train_split.skeleton
+        )
         cfg = reconcile(cfg, init, train_split.keypoint_names, train_split.skeleton, explicit)
     if not resume and out.exists() and not overwrite:
         raise OutputExistsError(f"output exists: {out} (pass --overwrite to replace it, or --resume to continue)")

@@ -106,6 +106,41 @@ def _from_export(p: pathlib.Path) -> InitWeights:
     )
 
 
+def narrow_to_object(init: InitWeights, object_name: str, keypoint_names, skeleton) -> InitWeights:
+    """A network over several objects (channels ``<object>/<keypoint>``, :mod:`annotate.merge`) narrowed to
+    one object's keypoints and links, in the dataset's order: the rows of the 1x1 output convolutions are
+    selected, everything else is kept. ``init`` itself when it already has the dataset's keypoints, or when
+    it does not cover them all (:func:`reconcile` then names what differs)."""
+    from softdrone_core.keypoint_model import object_channels
+
+    names, links = tuple(keypoint_names), [tuple(s) for s in skeleton]
+    if tuple(init.keypoint_names) == names:
+        return init
+    channels, missing = object_channels(init.keypoint_names, object_name, names)
+    if missing:
+        return init
+    init_links = [tuple(s) for s in init.skeleton]
+    try:
+        link_rows = [init_links.index((channels[a], channels[b])) for a, b in links]
+    except ValueError:
+        return init  # a link the model does not have: reconcile refuses the other skeleton
+    sd = dict(init.state_dict)
+    for key in [k for k in sd if ".cmap_conv." in k]:
+        sd[key] = sd[key][channels].clone()
+    paf_rows = [r for j in link_rows for r in (2 * j, 2 * j + 1)]
+    for key in [k for k in sd if ".paf_conv." in k]:
+        sd[key] = sd[key][paf_rows].clone()
+    if not links:  # a skeleton-free object: no paf branch
+        sd = {k: v for k, v in sd.items() if ".paf_" not in k}
+    return dataclasses.replace(
+        init,
+        source=f"{init.source} (channels of {object_name})",
+        state_dict=sd,
+        keypoint_names=names,
+        skeleton=tuple(tuple(s) for s in links),
+    )
+
+
 def reconcile(cfg: TrainConfig, init: InitWeights, keypoint_names, skeleton, explicit: set[str]) -> TrainConfig:
     """``cfg`` with the init's network fields, or a clear error where they disagree.
 

@@ -38,12 +38,12 @@ from softdrone_core.lifeline import tied_to_parent
 from softdrone_core.progress import track
 
 from ..sim.targets import default_target_speed
-from .config import KeypointKind, Mode, TargetKind, load_flight_config
+from .config import KeypointKind, Mode, TargetKind, load_flight_config, shipped_model
 from .outcome import MissionOutcome
 
 MODES = ("vision", "mocap")
 TARGETS = ("static", "linear", "turntable")
-KEYPOINTS = ("oracle", "model")
+KEYPOINTS = ("auto", "oracle", "model")
 CAMPAIGN_FILE = "campaign.yaml"
 CAMPAIGN_SCHEMA = "softdrone.campaign/1"
 DEFAULT_OBJECTS = ("medkit", "box", "bottle")  # paper: the static experiments' objects
@@ -131,7 +131,8 @@ def run_sim(
         raise FlightInputError(f"speed: expected a grasp speed in (0, 4] m/s, got {f.speed_m_s}")
     if f.keypoints == "model" and f.model is None:
         raise FlightInputError(
-            "keypoints 'model' needs --model (a model.json or run dir from `softdrone train export`)"
+            f"keypoints 'model': no shipped model (sample_data/models) covers '{f.object}'; give --model "
+            "(a model.json or run dir from `softdrone train export`)"
         )
     if f.keypoints == "model" and f.mode != "vision":
         raise FlightInputError("keypoints 'model' is only used in vision mode")
@@ -413,7 +414,7 @@ def run_campaign(
     trials: int | None = None,
     mode: str | None = None,
     target: str | None = None,
-    keypoints: str = "oracle",
+    keypoints: str = "auto",
     model: str | pathlib.Path | None = None,
     jobs: int = 1,
     out: str | pathlib.Path = "campaign",
@@ -475,8 +476,14 @@ def run_campaign(
             raise FlightInputError(f"--target-speed: expected 0-1 m/s, got {v}")
     if len(set(target_speeds)) != len(target_speeds):
         raise FlightInputError(f"--target-speed: a speed is given twice ({', '.join(map(str, target_speeds))})")
-    if keypoints == "model" and model is None:
-        raise FlightInputError("keypoints 'model' needs --model")
+    if keypoints in ("auto", "model") and model is None:
+        # the shipped detector where one covers every object (each flight records the model it flew)
+        uncovered = [o for o in objects if shipped_model(o) is None] if mode == "vision" else list(objects)
+        if keypoints == "model" and uncovered:
+            raise FlightInputError(f"keypoints 'model': no shipped model covers {', '.join(uncovered)}; give --model")
+        keypoints = "oracle" if uncovered else "model"
+    elif keypoints == "auto":
+        keypoints = "model" if mode == "vision" else "oracle"
     sweep_key, sweep_values = (parse_sweep(sweep) if isinstance(sweep, str) else sweep) if sweep else (None, ())
     if sweep_key is not None:
         check_sweep_key(sweep_key, sets, target_speeds)

@@ -35,7 +35,7 @@ from ..sim_vehicle import SimFaults
 
 Mode = Literal["vision", "mocap"]
 TargetKind = Literal["static", "linear", "turntable"]  # the target's motion (fly.sim.targets.TargetMotion models)
-KeypointKind = Literal["oracle", "model"]
+KeypointKind = Literal["auto", "oracle", "model"]  # auto: the shipped model in vision mode when one covers the object
 SECTIONS = ("flight", "mission", "perception", "sim", "px4", "camera", "gripper")
 
 
@@ -48,8 +48,8 @@ class FlightSection:
     mode: Mode = "vision"
     target: TargetKind = "static"
     target_speed_m_s: float | None = None  # linear walker / turntable (None: the motion model's default)
-    keypoints: KeypointKind = "oracle"
-    model: pathlib.Path | None = None
+    keypoints: KeypointKind = "auto"  # resolved by FlightConfig.resolved() (a recorded flight names its choice)
+    model: pathlib.Path | None = None  # None with keypoints 'model': the shipped model of the object
     seed: int = 0
     render: bool | None = None
     faults: SimFaults = field(default_factory=SimFaults)
@@ -118,9 +118,35 @@ class FlightConfig:
     def resolved(self) -> FlightConfig:
         """Defaults that depend on other files filled in (the gripper's dimensions from drone.yaml), so that the
         recorded config alone reproduces the flight."""
-        if self.gripper.dimensions is None:
-            return replace(self, gripper=replace(self.gripper, dimensions=load_drone().gripper))
-        return self
+        out = self
+        if out.gripper.dimensions is None:
+            out = replace(out, gripper=replace(out.gripper, dimensions=load_drone().gripper))
+        f = out.flight
+        if f.keypoints == "auto" or (f.keypoints == "model" and f.model is None):
+            model = f.model
+            if model is None and f.mode == "vision":
+                model = shipped_model(f.object)
+            kind: KeypointKind = (
+                "model"
+                if f.mode == "vision" and model is not None
+                else ("oracle" if f.keypoints == "auto" else "model")
+            )
+            out = replace(out, flight=replace(f, keypoints=kind, model=model if kind == "model" else f.model))
+        return out
+
+
+def shipped_model(object_name: str) -> pathlib.Path | None:
+    """The shipped detector (``sample_data/models/``) that covers the object, or None (also for an object file
+    that cannot be read: the flight reports that itself)."""
+    from softdrone_core.errors import InputError
+    from softdrone_core.objects import load_object
+    from softdrone_core.shipped_models import shipped_model_for
+
+    try:
+        obj = load_object(object_name)
+    except (InputError, OSError):
+        return None
+    return shipped_model_for(obj.name, obj.keypoint_names)
 
 
 def parse_sets(items: list[str] | tuple[str, ...] | None) -> dict[str, Any]:

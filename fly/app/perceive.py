@@ -105,7 +105,14 @@ def _make_source(
             raise FlightInputError("the oracle keypoint source needs the sidecar's T_world_object")
         return OracleKeypointSource(object_model, opts.oracle, T_world_object_fn=lambda t: T_wo)
     if model is None:
-        raise FlightInputError("give a keypoint model (--model MODEL) or the oracle (--oracle SIDECAR)")
+        from .config import shipped_model
+
+        model = shipped_model(object_model.name)
+    if model is None:
+        raise FlightInputError(
+            f"no shipped model covers '{object_model.name}': give a keypoint model (--model MODEL) "
+            "or the oracle (--oracle SIDECAR)"
+        )
     return ModelSource(
         object_model, ModelSourceConfig(pathlib.Path(model), backend=opts.backend, min_confidence=opts.min_confidence)
     )
@@ -269,7 +276,7 @@ def run_perceive(
             "bag": str(bag),
             "object": obj.name,
             "source": "oracle" if oracle is not None else "model",
-            "model": None if model is None else str(model),
+            "model": str(source.config.path) if isinstance(source, ModelSource) else None,  # the shipped one too
             "topics": {
                 "color": color,
                 "depth": depth,

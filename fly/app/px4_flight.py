@@ -211,8 +211,15 @@ def run_px4_mission(
         raise FlightInputError(f"--speed: expected a grasp speed in (0, 4] m/s, got {speed}")
     if target_pose is None:
         raise FlightInputError("--target-pose X,Y,Z,YAW is required (the virtual target, or the prior of a real one)")
+    if target_source == "model" and model is None:
+        from .config import shipped_model
+
+        model = shipped_model(object_name)
     if target_source == "model" and (model is None or camera in ("none", "oracle")):
-        raise FlightInputError("--target-source model needs --model MODEL.json and --camera realsense|replay:BAG")
+        raise FlightInputError(
+            "--target-source model needs a model (--model MODEL.json; none shipped for "
+            f"'{object_name}') and --camera realsense|replay:BAG"
+        )
     if target_motion not in TARGET_KINDS:
         raise FlightInputError(f"--target-motion: unknown '{target_motion}'; choose one of {', '.join(TARGET_KINDS)}")
     if target_motion != "static" and target_source == "model":

@@ -117,6 +117,8 @@ def _simple_renderer(obj, T_world_obj, surfaces, seed: int, threads: int = 0):
 
 
 def _tracker(cfg: FlightConfig, obj, T_body_camera: SE3, rng: np.random.Generator):
+    """The perception tracker and its keypoint source, scored against the renderer's truth as it flies."""
+    from ..perception.keypoint_error import ScoredSource
     from ..perception.keypoint_sources import create_source
     from ..sim.detector import make_oracle_source
 
@@ -127,9 +129,11 @@ def _tracker(cfg: FlightConfig, obj, T_body_camera: SE3, rng: np.random.Generato
         )
     else:
         source = make_oracle_source(obj, cfg.sim.detector, rng)  # oracle + the calibrated detector errors
-    return TRACKERS.create(
-        "perception", obj=obj, source=source, T_body_camera=T_body_camera, config=cfg.perception.estimator()
+    scored = ScoredSource(source, obj)
+    tracker = TRACKERS.create(
+        "perception", obj=obj, source=scored, T_body_camera=T_body_camera, config=cfg.perception.estimator()
     )
+    return tracker, scored
 
 
 def _airborne_after(world: SimWorld, t_closed: float | None, t_land: float | None) -> bool:
@@ -221,8 +225,9 @@ def fly_simulated(
             rng=r_cam,
             faults=faults,
         )
-        tracker = _tracker(cfg, obj, mount.T_body_camera, r_perc)
+        tracker, scored = _tracker(cfg, obj, mount.T_body_camera, r_perc)
     else:
+        scored = None
         tracker = TRACKERS.create("mocap", target_pose=gripper.object_pose, target_state=target.state, rng=r_mocap)
     parts = FlightParts(
         vehicle,
@@ -240,7 +245,7 @@ def fly_simulated(
 
     def metadata(run: FlightRun) -> FlightMetadata:
         return _metadata(
-            cfg, run, obj, gripper, world, vehicle, prior, T_world_obj, time.perf_counter() - wall0, camera
+            cfg, run, obj, gripper, world, vehicle, prior, T_world_obj, time.perf_counter() - wall0, camera, scored
         )
 
     run = fly_one(cfg, parts, out, overwrite, lambda res: _verdict(res, gripper, world, vehicle), metadata)
@@ -274,6 +279,7 @@ def _metadata(
     T_world_obj: SE3,
     wall_s: float,
     camera,
+    scored=None,
 ) -> FlightMetadata:
     spec, res = cfg.flight, run.result
     return FlightMetadata(
@@ -307,6 +313,8 @@ def _metadata(
             },
             "gripper_states": str(cfg.gripper.states) if cfg.gripper.states else "sample_data/gripper_states.yaml",
             "camera_frames": 0 if camera is None else camera.frames,
+            # the detector's in-flight keypoint errors against the renderer's truth (fly.perception.keypoint_error)
+            "keypoint_error": None if scored is None else scored.meter.summary(),
             "sim_time_s": res.t_end_s - res.t_start_s,
             "wall_time_s": wall_s,
             "mission_wall_s": run.mission_wall_s,

@@ -180,14 +180,15 @@ class ModelSource:
             self.model = KeypointModel.load(config.path, backend=config.backend, threads=config.threads)
         except InputError as exc:
             raise FlightInputError(f"keypoint model: {exc}") from None
-        names = self.model.keypoint_names
-        missing = [n for n in object_model.keypoint_names if n not in names]
+        from softdrone_core.keypoint_model import object_channels
+
+        channels, missing = object_channels(self.model.keypoint_names, object_model.name, object_model.keypoint_names)
         if missing:
             raise FlightInputError(
                 f"model {config.path} (object '{self.model.meta.object}') lacks keypoints of object "
                 f"'{object_model.name}': {', '.join(missing)}"
             )
-        self._channel = np.array([names.index(n) for n in object_model.keypoint_names])
+        self._channel = np.array(channels)
         self._threshold = max(config.min_confidence, self.model.meta.cmap_threshold)
         self._checked: tuple[int, int] | None = None
         if config.camera_size is not None:

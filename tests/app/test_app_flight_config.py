@@ -117,7 +117,7 @@ def test_perception_settings_reach_the_estimator():
             "perception.smoother.meas_sigma_t_m": 0.1,
         }
     )
-    est = _tracker(cfg, load_object("medkit"), load_drone().cameras["front"].T_body_camera, np.random.default_rng(0))
+    est, _ = _tracker(cfg, load_object("medkit"), load_drone().cameras["front"].T_body_camera, np.random.default_rng(0))
     assert est.config.smoother.lag_s == 2.5 and est.config.smoother.meas_sigma_t_m == 0.1
     assert est.config.registration.noise_bound_m == 0.02
     with pytest.raises(ConfigError, match="expected SECTION.KEY=VALUE with a section of flight, mission, perception"):
@@ -204,7 +204,7 @@ def test_flight_config_defaults_are_the_flights_defaults():
         "medkit",
         0.5,
         "vision",
-        "oracle",
+        "auto",  # the shipped detector where one covers the object (tests/app/test_app_default_detector.py)
     )
     assert c.perception.registration.noise_bound_m == 0.01  # paper: c = 10 mm
     assert c.camera.rate_hz == 30.0 and shutil.which  # D455 at 30 fps

@@ -109,3 +109,35 @@ def test_init_from_a_briefly_trained_model_starts_far_below_a_random_init(obj, t
     assert ft.initial_val_metrics["val_detection_rate"] >= 0.8
     rows = (tmp_path / "ft" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 3 and json.dumps(ft.initial_val_metrics)
+
+
+def test_a_network_over_several_objects_narrows_to_one_objects_channels_and_links():
+    """--init with a merged model on one object's dataset: the narrowed network computes exactly the full
+    network's channels of that object (cmap rows, and the paf rows of its links)."""
+    import torch
+
+    from train.init_weights import InitWeights, narrow_to_object
+    from train.model import build_model
+
+    a_names, a_links = ["p", "q", "r"], [(0, 1), (1, 2)]
+    b_names, b_links = ["p", "s"], [(0, 1)]
+    names = [f"a/{n}" for n in a_names] + [f"b/{n}" for n in b_names]
+    links = a_links + [(3 + i, 3 + j) for i, j in b_links]
+    torch.manual_seed(0)
+    full = build_model("resnet18_baseline_att", len(names), 2 * len(links), 8).eval()
+    init = InitWeights(
+        "merged.onnx", "export", full.state_dict(), "resnet18_baseline_att", tuple(names), tuple(links),
+        (64, 64), 8, "full", (0.5,) * 3, (0.25,) * 3,
+    )  # fmt: skip
+    narrow = narrow_to_object(init, "b", b_names, b_links)
+    assert narrow.keypoint_names == ("p", "s") and narrow.skeleton == ((0, 1),)
+    one = build_model("resnet18_baseline_att", 2, 2, 8).eval()
+    one.load_state_dict(narrow.state_dict)
+    x = torch.randn(1, 3, 64, 64)
+    with torch.no_grad():
+        cmap_full, paf_full = full(x)
+        cmap_one, paf_one = one(x)
+    torch.testing.assert_close(cmap_one, cmap_full[:, [3, 4]])
+    torch.testing.assert_close(paf_one, paf_full[:, [4, 5]])  # link 2 of the merged skeleton
+    # a keypoint set the model does not cover is left for reconcile to refuse, naming it
+    assert narrow_to_object(init, "b", ["p", "zz"], [(0, 1)]) is init

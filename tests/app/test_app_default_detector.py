@@ -1,0 +1,68 @@
+"""Issue 13 item 5: every vision flight flies the shipped detector by default (oracle keypoints stay the
+ablation), and the choice is recorded so that the flight is re-flown with the same detector."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fly.app.campaign import run_campaign, run_sim
+from fly.app.config import load_flight_config
+from softdrone_core.errors import FlightInputError
+from softdrone_core.objects import load_object
+
+
+def _fake_shipped(root, name, objects):
+    """A model.json covering ``objects`` (as one network over them): enough for the default's lookup."""
+    names = [f"{o}/{k}" for o in objects for k in load_object(o).keypoint_names]
+    d = root / name
+    d.mkdir(parents=True)
+    (d / "model.json").write_text(json.dumps({"object": "+".join(objects), "keypoint_names": names}))
+    return d / "model.json"
+
+
+@pytest.fixture
+def models(tmp_path, monkeypatch):
+    root = tmp_path / "models"
+    root.mkdir()
+    monkeypatch.setenv("SOFTDRONE_MODELS_DIR", str(root))
+    return root
+
+
+def test_vision_defaults_to_the_shipped_model_that_covers_the_object_and_mocap_to_nothing(models):
+    path = _fake_shipped(models, "medkit_box", ["medkit", "box"])
+    f = load_flight_config(object="box", mode="vision").flight
+    assert (f.keypoints, f.model) == ("model", path)
+    f = load_flight_config(object="bottle", mode="vision").flight  # not covered: the oracle
+    assert (f.keypoints, f.model) == ("oracle", None)
+    f = load_flight_config(object="medkit", mode="mocap").flight
+    assert f.keypoints == "oracle"
+    f = load_flight_config(object="medkit", mode="vision", keypoints="oracle").flight  # the ablation
+    assert (f.keypoints, f.model) == ("oracle", None)
+    # a model given explicitly wins; keypoints 'model' without one takes the shipped one
+    assert load_flight_config(object="medkit", mode="vision", model="m.json").flight.model.name == "m.json"
+    assert load_flight_config(object="medkit", keypoints="model").flight.model == path
+
+
+def test_a_single_object_model_is_preferred_to_a_network_over_several(models):
+    _fake_shipped(models, "a_all", ["medkit", "box", "bottle"])
+    only = _fake_shipped(models, "b_medkit", ["medkit"])
+    doc = json.loads(only.read_text())
+    only.write_text(json.dumps({**doc, "object": "medkit"}))
+    assert load_flight_config(object="medkit").flight.model == only
+
+
+def test_keypoints_model_without_a_shipped_one_is_refused_before_flying(models, tmp_path):
+    with pytest.raises(FlightInputError, match="no shipped model .* covers 'bottle'"):
+        run_sim(object_name="bottle", keypoints="model", out=tmp_path / "f")
+    assert not (tmp_path / "f").exists()
+    _fake_shipped(models, "medkit", ["medkit"])
+    with pytest.raises(FlightInputError, match="no shipped model covers box; give --model"):
+        run_campaign(["medkit", "box"], [0.5], trials=1, keypoints="model", out=tmp_path / "c")
+
+
+def test_a_campaign_without_shipped_models_flies_oracle_keypoints_and_says_so(models, tmp_path):
+    res = run_campaign(["medkit"], [0.5], trials=1, mode="vision", out=tmp_path / "c")
+    assert "oracle keypoints" in res.table_md
+    assert "keypoints: oracle" in (tmp_path / "c" / "campaign.yaml").read_text()
