@@ -33,7 +33,8 @@ LABELLED_FRAMES = 3  # issue 3 acceptance: three labelled frames with +-1 px cli
 MODEL_MAX_MEDIAN_PX = 8.0  # use the trained detector in flight only below this median keypoint error (px)
 MODEL_MIN_DETECTION_RATE = 0.9  # ... and at this detection rate on the demo's val frames (issue 13)
 FINE_TUNE_LR = 2e-4  # ours: a fifth of trt_pose's 1e-3, so a minute on 60 frames adapts rather than overwrites
-SHIPPED_STDEV = 0.075  # the cmap sigma the shipped models were trained with (scripts/build_models.sh)
+SHIPPED_STDEV = 0.1  # the cmap sigma and loss weight the shipped model was trained with (scripts/build_models.sh)
+SHIPPED_PEAK_WEIGHT = 10.0
 
 
 @dataclass
@@ -148,7 +149,7 @@ def run_demo(
                 out / "train",
                 init=shipped,
                 stdev=SHIPPED_STDEV,
-                overrides={"lr": FINE_TUNE_LR, "lr_steps": ()},
+                overrides={"lr": FINE_TUNE_LR, "lr_steps": (), "targets.peak_weight": SHIPPED_PEAK_WEIGHT},
                 **common,
             )
         else:  # wider peaks than trt_pose's 0.025: learns in minutes on a CPU (train issue notes)
@@ -191,8 +192,8 @@ def run_demo(
         note = (
             f"keypoints from the trained detector (val median error {med:.1f} px, detection rate {rate:.2f})"
             if use_model
-            else f"keypoints from the oracle: the {train_minutes:g}-minute CPU detector is too weak to fly ({why}); "
-            "train longer (softdrone train fit) and pass --model to fly sim"
+            else f"keypoints from the oracle: the detector after {train_minutes:g} minute(s) of CPU training is too weak "
+            f"to fly ({why}); train longer (softdrone train fit) and pass --model to fly sim"
         )
         r = run_sim(
             object_name=DEMO_OBJECT,

@@ -10,11 +10,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 # Flights here fly oracle keypoints unless a test asks for a model: the shipped detectors (sample_data/models)
 # render and run a network every frame, which the tests of the rest of the chain do not need. The tests about
 # the shipped models use the `shipped_models` fixture (the real folder).
-_CALLER_MODELS_DIR = os.environ.get("SOFTDRONE_MODELS_DIR")
-if _CALLER_MODELS_DIR is None:
+_OURS = "SOFTDRONE_TEST_EMPTY_MODELS_DIR"  # set with it: xdist workers inherit both, and know it is not the caller's
+_CALLER_MODELS_DIR = None if os.environ.get(_OURS) else os.environ.get("SOFTDRONE_MODELS_DIR")
+if _CALLER_MODELS_DIR is None and not os.environ.get(_OURS):
     import tempfile
 
-    os.environ["SOFTDRONE_MODELS_DIR"] = tempfile.mkdtemp(prefix="softdrone-no-models-")
+    os.environ["SOFTDRONE_MODELS_DIR"] = os.environ[_OURS] = tempfile.mkdtemp(prefix="softdrone-no-models-")
 
 
 @pytest.fixture

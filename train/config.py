@@ -69,11 +69,17 @@ class AugmentConfig:
 class TargetConfig:
     stdev: float = 0.025  # trt_pose: gaussian sigma = stdev x target height
     mask_unlabelled: bool = True  # mask annotations without keypoints (trt_pose)
+    # cmap loss weight 1 + peak_weight * target (0: trt_pose's plain MSE). The all-zero map is a deep minimum of
+    # the plain MSE when the peaks cover < 1 % of the map (a CPU run from scratch, no ImageNet backbone); a
+    # foreground weight of 10 is the weighted loss map of Wang et al., "Adaptive Wing Loss", ICCV 2019
+    peak_weight: float = 0.0
 
     def __post_init__(self) -> None:
         _check_finite(self)
         if self.stdev <= 0:
             raise ValueError(f"stdev must be positive, got {self.stdev}")
+        if self.peak_weight < 0:
+            raise ValueError(f"peak_weight must be >= 0, got {self.peak_weight}")
 
 
 @dataclass(frozen=True)

@@ -257,14 +257,15 @@ def _loader(ds: KeypointDataset, cfg: TrainConfig, d: _Dist, shuffle: bool, devi
     ), sampler
 
 
-def _loss(model: nn.Module, batch, device: torch.device, amp: bool, channels_last: bool):
-    """(loss, batch size, predicted cmap)."""
+def _loss(model: nn.Module, batch, device: torch.device, amp: bool, channels_last: bool, peak_weight: float = 0.0):
+    """(loss, batch size, predicted cmap). ``peak_weight``: the cmap term's foreground weight (TargetConfig)."""
     x, cmap_t, paf_t, mask = (b.to(device, non_blocking=True) for b in batch[:4])
     if channels_last:
         x = x.contiguous(memory_format=torch.channels_last)
     with torch.autocast(device_type=device.type, dtype=torch.float16, enabled=amp):
         cmap, paf = model(x)
-    loss = masked_mse(cmap.float(), cmap_t, mask) + masked_mse(paf.float(), paf_t, mask)  # trt_pose
+    cmap_mask = mask * (1.0 + peak_weight * cmap_t) if peak_weight else mask
+    loss = masked_mse(cmap.float(), cmap_t, cmap_mask) + masked_mse(paf.float(), paf_t, mask)  # trt_pose
     return loss, int(x.shape[0]), cmap
 
 
@@ -279,7 +280,7 @@ def _validate(
     errors: list[float] = []
     with torch.no_grad():
         for batch in loader:
-            loss, b, cmap = _loss(model, batch, device, amp, cfg.channels_last)
+            loss, b, cmap = _loss(model, batch, device, amp, cfg.channels_last, cfg.targets.peak_weight)
             tot += float(loss) * b
             n += b
             cm = cmap.float().cpu().numpy()
@@ -475,7 +476,7 @@ def _train(
             else _NoBar() as bar
         ):
             for batch in train_loader:
-                loss, b, _ = _loss(net, batch, device, amp, cfg.channels_last)
+                loss, b, _ = _loss(net, batch, device, amp, cfg.channels_last, cfg.targets.peak_weight)
                 if not torch.isfinite(loss):
                     raise TrainError(f"epoch {epoch}: loss is {float(loss)} (diverged; lower lr or check the data)")
                 opt.zero_grad(set_to_none=True)

@@ -12,6 +12,7 @@ one field (values parsed as YAML); a misspelt key lists the known ones.
 
 from __future__ import annotations
 
+import math
 import pathlib
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
@@ -24,7 +25,7 @@ from softdrone_core.errors import ConfigError, FlightInputError
 from softdrone_core.flightlog import METADATA_FILE
 from softdrone_core.grasp_bounds import GripperDims
 
-from ..mission.config import MissionConfig
+from ..mission.config import MissionConfig, ObservationConfig
 from ..perception.estimator import EstimatorConfig
 from ..perception.registration import RegistrationConfig
 from ..perception.smoother import SmootherConfig
@@ -116,8 +117,9 @@ class FlightConfig:
         return self.gripper.dimensions if self.gripper.dimensions is not None else load_drone().gripper
 
     def resolved(self) -> FlightConfig:
-        """Defaults that depend on other files filled in (the gripper's dimensions from drone.yaml), so that the
-        recorded config alone reproduces the flight."""
+        """Defaults that depend on other files filled in, so that the recorded config alone reproduces the flight:
+        the gripper's dimensions from drone.yaml, ``keypoints: auto`` as the shipped model (vision) or the oracle,
+        and for a bottom-half detector left at the default observation point, :func:`bottom_half_observation`."""
         out = self
         if out.gripper.dimensions is None:
             out = replace(out, gripper=replace(out.gripper, dimensions=load_drone().gripper))
@@ -132,7 +134,47 @@ class FlightConfig:
                 else ("oracle" if f.keypoints == "auto" else "model")
             )
             out = replace(out, flight=replace(f, keypoints=kind, model=model if kind == "model" else f.model))
+        f = out.flight
+        if (
+            f.keypoints == "model"
+            and f.mode == "vision"
+            and _model_crop(f.model) == "bottom_half"
+            and out.mission.observation == ObservationConfig()
+        ):
+            out = replace(out, mission=replace(out.mission, observation=bottom_half_observation(out)))
         return out
+
+
+def _model_crop(model: pathlib.Path | None) -> str | None:
+    """The crop rule of a model.json (None where it cannot be read: loading it for the flight reports why)."""
+    import json
+
+    try:
+        p = pathlib.Path(model)  # type: ignore[arg-type]
+        return json.loads((p / "model.json" if p.is_dir() else p).read_text()).get("crop", "bottom_half")
+    except (OSError, ValueError, TypeError, AttributeError):
+        return None
+
+
+BOTTOM_HALF_OBSERVATION_DISTANCE_M = (1.2, 1.5)  # ours: 1.9-2.6 m range to the target, where the detector holds
+
+
+def bottom_half_observation(cfg: FlightConfig) -> ObservationConfig:
+    """The observation point for a detector that sees only the bottom half of the frame (the paper's crop): the
+    default point puts the target at the image centre (1.3-1.6 m above it at 1.9-2.4 m, the camera 35 deg
+    down), i.e. on the crop's edge, where a flight on the learned detector measured 0.28 detection rate. This
+    one puts it at the centre of the bottom half (row 0.75 H) from 1.2-1.5 m away, for a level hover.
+    """
+    mount = load_drone().cameras[cfg.camera.mount]
+    cam = mount.camera
+    if cam is None:
+        return cfg.mission.observation
+    z_body = mount.T_body_camera.R[:, 2]  # the optical axis in body FLU
+    pitch_down = math.asin(max(-1.0, min(1.0, -float(z_body[2]))))
+    below_axis = math.atan((0.75 * cam.height - cam.cy) / cam.fy)
+    t = math.tan(pitch_down + below_axis)
+    d = BOTTOM_HALF_OBSERVATION_DISTANCE_M
+    return replace(cfg.mission.observation, distance_m=d, height_m=(d[0] * t, d[1] * t))
 
 
 def shipped_model(object_name: str) -> pathlib.Path | None:

@@ -63,3 +63,20 @@ def test_undefined_detector_errors_are_left_out_not_printed_as_nan():
         "images": 12,
     }
     assert _metrics(nothing_detected) == {"detection_rate": 0.0, "pck": 0.0}
+
+
+@pytest.mark.slow
+def test_the_demo_fine_tunes_the_shipped_detector_and_flies_it_only_when_it_is_good_enough(
+    cli, tmp_path, shipped_models
+):
+    out = tmp_path / "demo"
+    code, stdout, err = cli("demo", "--out", str(out), "--frames", "30", "--train-minutes", "0.2")
+    assert code == 0, stdout + err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["shipped_model"] and "medkit" in json.loads(open(s["shipped_model"]).read())["object"]
+    before, after = s["fine_tune"]["before"], s["fine_tune"]["after"]
+    assert after["val_detection_rate"] >= 0.9 and after["val_detection_rate"] > before["val_detection_rate"]
+    m = s["detector_metrics"]
+    good = m.get("median_error_px", 1e9) <= 8.0 and m["detection_rate"] >= 0.9
+    assert s["flight_keypoints"] == ("model" if good else "oracle")
+    assert s["flight_keypoint_error"]["frames"] > 10 and "fine-tuned the shipped detector" in stdout

@@ -83,7 +83,7 @@ def test_autopilot_failsafe_aborts_with_its_reason(tmp_path):
 def test_bad_inputs_are_refused_with_one_line(tmp_path):
     with pytest.raises(FlightInputError, match="mode: unknown 'lidar'; choose one of vision, mocap"):
         run_sim(mode="lidar", out=tmp_path / "x")
-    with pytest.raises(FlightInputError, match="keypoints 'model' needs --model"):
+    with pytest.raises(FlightInputError, match="keypoints 'model': no shipped model .* give --model"):
         run_sim(keypoints="model", out=tmp_path / "x")
     with pytest.raises(FlightInputError, match="speed: expected a grasp speed"):
         run_sim(speed=-1.0, out=tmp_path / "x")

@@ -124,7 +124,14 @@ def test_fine_tuning_from_the_shipped_model_starts_far_below_a_random_init(shipp
         tmp_path / "ds", object_name="medkit", frames=20, scenes=4, seed=11, size=(640, 360),
         randomize=DomainRandomization(),
     )  # fmt: skip
-    opts = dict(epochs=1, batch_size=4, workers=0, progress=False, stdev=0.075, overrides={"max_train_images": 4})
+    opts = dict(
+        epochs=1,
+        batch_size=4,
+        workers=0,
+        progress=False,
+        stdev=0.1,
+        overrides={"max_train_images": 4, "targets.peak_weight": 10.0},
+    )
     ft = run_fit(ds, tmp_path / "ft", init=src, **opts)
     rnd = run_fit(ds, tmp_path / "rnd", input_size=tuple(KeypointModel.load(src).meta.input_size),
                   upsample_channels=KeypointModel.load(src).meta.upsample_channels, seed=0, **opts)  # fmt: skip

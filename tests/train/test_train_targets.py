@@ -65,3 +65,20 @@ def test_peaks_in_the_map_overhang_are_missing_not_detections():
     uv, conf = parse_cmap(cmap, stride=4, input_size=(912, 256))  # column 229 -> x = 917.5 > 911.5
     assert np.isnan(uv[0]).all() and conf[0] > 0.9
     assert np.isfinite(uv[1]).all()
+
+
+def test_the_peak_weight_scales_the_cmap_error_under_the_peaks_only():
+    """targets.peak_weight w: cmap loss mean(mask (1 + w t) (p - t)^2); w = 0 is trt_pose's plain MSE."""
+    import torch
+
+    from train.fit import _loss
+
+    class Net(torch.nn.Module):
+        def forward(self, x):
+            return torch.zeros(1, 1, 2, 2), torch.zeros(1, 0, 2, 2)
+
+    t = torch.tensor([[[[1.0, 0.0], [0.0, 0.0]]]])  # one peak pixel
+    batch = (torch.zeros(1, 3, 8, 8), t, torch.zeros(1, 0, 2, 2), torch.ones(1, 1, 2, 2))
+    plain, _, _ = _loss(Net(), batch, torch.device("cpu"), False, False)
+    weighted, _, _ = _loss(Net(), batch, torch.device("cpu"), False, False, peak_weight=10.0)
+    assert float(plain) == pytest.approx(1.0 / 4) and float(weighted) == pytest.approx(11.0 / 4)
