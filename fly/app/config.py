@@ -25,7 +25,7 @@ from softdrone_core.errors import ConfigError, FlightInputError
 from softdrone_core.flightlog import METADATA_FILE
 from softdrone_core.grasp_bounds import GripperDims
 
-from ..mission.config import MissionConfig, ObservationConfig
+from ..mission.config import ApproachConfig, MissionConfig, ObservationConfig
 from ..perception.estimator import EstimatorConfig
 from ..perception.registration import RegistrationConfig
 from ..perception.smoother import SmootherConfig
@@ -142,6 +142,13 @@ class FlightConfig:
             and out.mission.observation == ObservationConfig()
         ):
             out = replace(out, mission=replace(out.mission, observation=bottom_half_observation(out)))
+        if (
+            f.keypoints == "model"
+            and f.mode == "vision"
+            and _model_crop(f.model) == "bottom_half"
+            and out.mission.approach.start_height_m == ApproachConfig().start_height_m
+        ):
+            out = replace(out, mission=replace(out.mission, approach=bottom_half_approach(out)))
         return out
 
 
@@ -157,6 +164,37 @@ def _model_crop(model: pathlib.Path | None) -> str | None:
 
 
 BOTTOM_HALF_OBSERVATION_DISTANCE_M = (1.2, 1.5)  # ours: 1.9-2.6 m range to the target, where the detector holds
+BOTTOM_HALF_START_ROW = 0.55  # the target's image row at the aligned start (fraction of H): just inside the crop
+
+
+def _pitch_and_angle_below_axis(cfg: FlightConfig, row_frac: float) -> float | None:
+    """Depression angle (rad) below the horizon at which a level vehicle's camera sees image row ``row_frac`` H."""
+    mount = load_drone().cameras[cfg.camera.mount]
+    cam = mount.camera
+    if cam is None:
+        return None
+    z_body = mount.T_body_camera.R[:, 2]  # the optical axis in body FLU
+    pitch_down = math.asin(max(-1.0, min(1.0, -float(z_body[2]))))
+    return pitch_down + math.atan((row_frac * cam.height - cam.cy) / cam.fy)
+
+
+def bottom_half_approach(cfg: FlightConfig) -> ApproachConfig:
+    """The aligned start for a bottom-half detector: high enough that the target stays in the crop while the
+    vehicle settles there (the estimate must be fresh when the grasp is planned). The default start, 0.5 m above
+    the grasp point, sees the target in the top half (measured: row 76 of 240), and every flight on the shipped
+    detector aborted "target lost before planning". Height above the grasp point = D tan(depression of row
+    0.55 H) - grasp offset, D the start distance at this speed."""
+    from ..planner.grasp import DEFAULT_GRASP_OFFSET_M
+
+    ap = cfg.mission.approach
+    dep = _pitch_and_angle_below_axis(cfg, BOTTOM_HALF_START_ROW)
+    if dep is None:
+        return ap
+    d = ap.start_distance_m if ap.start_distance_m is not None else 1.5 * cfg.flight.speed_m_s + 1.0  # as the mission
+    offset = cfg.mission.grasp_offset_m if cfg.mission.grasp_offset_m is not None else DEFAULT_GRASP_OFFSET_M
+    return replace(
+        ap, start_height_m=max(ap.start_height_m, d * math.tan(dep) - offset)
+    )  # ours: 1.9-2.6 m range to the target, where the detector holds
 
 
 def bottom_half_observation(cfg: FlightConfig) -> ObservationConfig:
@@ -165,14 +203,10 @@ def bottom_half_observation(cfg: FlightConfig) -> ObservationConfig:
     down), i.e. on the crop's edge, where a flight on the learned detector measured 0.28 detection rate. This
     one puts it at the centre of the bottom half (row 0.75 H) from 1.2-1.5 m away, for a level hover.
     """
-    mount = load_drone().cameras[cfg.camera.mount]
-    cam = mount.camera
-    if cam is None:
+    dep = _pitch_and_angle_below_axis(cfg, 0.75)
+    if dep is None:
         return cfg.mission.observation
-    z_body = mount.T_body_camera.R[:, 2]  # the optical axis in body FLU
-    pitch_down = math.asin(max(-1.0, min(1.0, -float(z_body[2]))))
-    below_axis = math.atan((0.75 * cam.height - cam.cy) / cam.fy)
-    t = math.tan(pitch_down + below_axis)
+    t = math.tan(dep)
     d = BOTTOM_HALF_OBSERVATION_DISTANCE_M
     return replace(cfg.mission.observation, distance_m=d, height_m=(d[0] * t, d[1] * t))
 

@@ -66,3 +66,34 @@ def test_a_campaign_without_shipped_models_flies_oracle_keypoints_and_says_so(mo
     res = run_campaign(["medkit"], [0.5], trials=1, mode="vision", out=tmp_path / "c")
     assert "oracle keypoints" in res.table_md
     assert "keypoints: oracle" in (tmp_path / "c" / "campaign.yaml").read_text()
+
+
+def test_a_bottom_half_detector_observes_and_starts_where_the_target_is_in_its_crop(models):
+    """The default observation point and aligned start see the target at the image centre / in the top half; for
+    a bottom-half detector both are moved so that the target is inside the crop (row >= 0.5 H)."""
+    import numpy as np
+
+    from fly.app.config import bottom_half_approach
+    from fly.planner.grasp import DEFAULT_GRASP_OFFSET_M
+    from softdrone_core.camera import load_drone
+
+    path = _fake_shipped(models, "all", ["medkit"])
+    path.write_text(json.dumps({**json.loads(path.read_text()), "crop": "bottom_half"}))
+    mount = load_drone().cameras["front"]
+    cam = mount.camera
+
+    def row(dist, height):
+        """Image row of a target ``dist`` ahead and ``height`` below a level vehicle (body FLU)."""
+        p_cam = mount.T_body_camera.inverse() @ np.array([dist, 0.0, -height])
+        return cam.project(p_cam[None])[0][0, 1] / cam.height
+
+    for speed in (0.5, 1.25):
+        c = load_flight_config(object="medkit", speed_m_s=speed)
+        obs = c.mission.observation
+        assert 0.7 < row(np.mean(obs.distance_m), np.mean(obs.height_m)) < 0.8  # the crop's centre
+        d = 1.5 * speed + 1.0
+        assert row(d, c.mission.approach.start_height_m + DEFAULT_GRASP_OFFSET_M) >= 0.5
+        assert c.mission.approach == bottom_half_approach(c)  # recorded resolved: a re-flight is the same
+    oracle = load_flight_config(object="medkit", keypoints="oracle")
+    assert row(np.mean(oracle.mission.observation.distance_m), np.mean(oracle.mission.observation.height_m)) < 0.55
+    assert oracle.mission.approach.start_height_m == 0.5  # oracle flights keep the defaults
