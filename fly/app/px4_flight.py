@@ -215,11 +215,12 @@ def run_px4_mission(
         from .config import shipped_model
 
         model = shipped_model(object_name)
-    if target_source == "model" and (model is None or camera in ("none", "oracle")):
+    if target_source == "model" and model is None:
         raise FlightInputError(
-            "--target-source model needs a model (--model MODEL.json; none shipped for "
-            f"'{object_name}') and --camera realsense|replay:BAG"
+            f"--target-source model: no shipped model covers '{object_name}'; give --model MODEL.json"
         )
+    if target_source == "model" and camera in ("none", "oracle"):
+        raise FlightInputError("--target-source model needs --camera realsense|replay:BAG")
     if target_motion not in TARGET_KINDS:
         raise FlightInputError(f"--target-motion: unknown '{target_motion}'; choose one of {', '.join(TARGET_KINDS)}")
     if target_motion != "static" and target_source == "model":

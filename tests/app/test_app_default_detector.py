@@ -97,3 +97,15 @@ def test_a_bottom_half_detector_observes_and_starts_where_the_target_is_in_its_c
     oracle = load_flight_config(object="medkit", keypoints="oracle")
     assert row(np.mean(oracle.mission.observation.distance_m), np.mean(oracle.mission.observation.height_m)) < 0.55
     assert oracle.mission.approach.start_height_m == 0.5  # oracle flights keep the defaults
+
+
+def test_a_px4_mission_on_the_model_takes_the_shipped_one_and_refuses_before_connecting(models, tmp_path):
+    from fly.app.px4_flight import run_px4_mission
+
+    kw = dict(connect="udpin:127.0.0.1:14999", target_source="model", target_pose=(2.0, 0.0, 0.75, 0.0))
+    with pytest.raises(FlightInputError, match="no shipped model covers 'medkit'; give --model"):
+        run_px4_mission(out=tmp_path / "a", **kw)
+    _fake_shipped(models, "medkit", ["medkit"])
+    with pytest.raises(FlightInputError, match="needs --camera realsense"):  # the shipped model was found
+        run_px4_mission(out=tmp_path / "b", **kw)
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
