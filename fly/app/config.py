@@ -119,7 +119,8 @@ class FlightConfig:
     def resolved(self) -> FlightConfig:
         """Defaults that depend on other files filled in, so that the recorded config alone reproduces the flight:
         the gripper's dimensions from drone.yaml, ``keypoints: auto`` as the shipped model (vision) or the oracle,
-        and for a bottom-half detector left at the default observation point, :func:`bottom_half_observation`."""
+        and for a bottom-half detector left at the default observation point and aligned start,
+        :func:`bottom_half_observation` and :func:`bottom_half_approach`."""
         out = self
         if out.gripper.dimensions is None:
             out = replace(out, gripper=replace(out.gripper, dimensions=load_drone().gripper))
@@ -190,11 +191,10 @@ def bottom_half_approach(cfg: FlightConfig) -> ApproachConfig:
     dep = _pitch_and_angle_below_axis(cfg, BOTTOM_HALF_START_ROW)
     if dep is None:
         return ap
-    d = ap.start_distance_m if ap.start_distance_m is not None else 1.5 * cfg.flight.speed_m_s + 1.0  # as the mission
+    # the mission's own rule (fly.mission.machine GraspMission._start_distance)
+    d = ap.start_distance_m if ap.start_distance_m is not None else 1.5 * cfg.flight.speed_m_s + 1.0
     offset = cfg.mission.grasp_offset_m if cfg.mission.grasp_offset_m is not None else DEFAULT_GRASP_OFFSET_M
-    return replace(
-        ap, start_height_m=max(ap.start_height_m, d * math.tan(dep) - offset)
-    )  # ours: 1.9-2.6 m range to the target, where the detector holds
+    return replace(ap, start_height_m=max(ap.start_height_m, d * math.tan(dep) - offset))
 
 
 def bottom_half_observation(cfg: FlightConfig) -> ObservationConfig:
