@@ -37,7 +37,6 @@ from softdrone_core.keypoint_model import (
     make_pixel_map,
     model_objects,
     normalize_image,
-    object_channels,
     parse_cmap,
 )
 from softdrone_core.progress import track
@@ -320,11 +319,7 @@ def per_object_metrics(
     firing in those images. ``{}`` for a single-object network."""
     out: dict[str, dict] = {}
     for obj in model_objects(keypoint_names):
-        ch, _ = object_channels(
-            keypoint_names,
-            obj,
-            [n.split(OBJECT_SEPARATOR, 1)[1] for n in keypoint_names if n.startswith(obj + OBJECT_SEPARATOR)],
-        )
+        ch = [i for i, n in enumerate(keypoint_names) if n.startswith(obj + OBJECT_SEPARATOR)]
         others = [i for i in range(len(keypoint_names)) if i not in ch]
         images = np.isfinite(pred.uv_gt_ref[:, ch]).all(-1).any(-1)
         if not images.any():

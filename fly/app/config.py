@@ -136,20 +136,13 @@ class FlightConfig:
             )
             out = replace(out, flight=replace(f, keypoints=kind, model=model if kind == "model" else f.model))
         f = out.flight
-        if (
-            f.keypoints == "model"
-            and f.mode == "vision"
-            and _model_crop(f.model) == "bottom_half"
-            and out.mission.observation == ObservationConfig()
-        ):
-            out = replace(out, mission=replace(out.mission, observation=bottom_half_observation(out)))
-        if (
-            f.keypoints == "model"
-            and f.mode == "vision"
-            and _model_crop(f.model) == "bottom_half"
-            and out.mission.approach.start_height_m == ApproachConfig().start_height_m
-        ):
-            out = replace(out, mission=replace(out.mission, approach=bottom_half_approach(out)))
+        if f.keypoints == "model" and f.mode == "vision" and _model_crop(f.model) == "bottom_half":
+            m = out.mission
+            if m.observation == ObservationConfig():
+                m = replace(m, observation=bottom_half_observation(out))
+            if m.approach.start_height_m == ApproachConfig().start_height_m:
+                m = replace(m, approach=bottom_half_approach(out))
+            out = replace(out, mission=m)
         return out
 
 
@@ -157,10 +150,14 @@ def _model_crop(model: pathlib.Path | None) -> str | None:
     """The crop rule of a model.json (None where it cannot be read: loading it for the flight reports why)."""
     import json
 
+    from softdrone_core.errors import InputError
+    from softdrone_core.keypoint_model import resolve_metadata_path
+
+    if model is None:
+        return None
     try:
-        p = pathlib.Path(model)  # type: ignore[arg-type]
-        return json.loads((p / "model.json" if p.is_dir() else p).read_text()).get("crop", "bottom_half")
-    except (OSError, ValueError, TypeError, AttributeError):
+        return json.loads(resolve_metadata_path(model).read_text()).get("crop", "bottom_half")
+    except (InputError, OSError, ValueError, AttributeError):
         return None
 
 
@@ -191,8 +188,7 @@ def bottom_half_approach(cfg: FlightConfig) -> ApproachConfig:
     dep = _pitch_and_angle_below_axis(cfg, BOTTOM_HALF_START_ROW)
     if dep is None:
         return ap
-    # the mission's own rule (fly.mission.machine GraspMission._start_distance)
-    d = ap.start_distance_m if ap.start_distance_m is not None else 1.5 * cfg.flight.speed_m_s + 1.0
+    d = ap.start_distance(cfg.flight.speed_m_s)  # the mission's own rule
     offset = cfg.mission.grasp_offset_m if cfg.mission.grasp_offset_m is not None else DEFAULT_GRASP_OFFSET_M
     return replace(ap, start_height_m=max(ap.start_height_m, d * math.tan(dep) - offset))
 

@@ -127,6 +127,10 @@ class ApproachConfig:
         )
         L.finite(self, ("impulse_accel_m_s2",))
 
+    def start_distance(self, speed_m_s: float) -> float:
+        """Distance back along the grasp axis of the aligned start at this grasp speed (m)."""
+        return self.start_distance_m if self.start_distance_m is not None else 1.5 * speed_m_s + 1.0
+
 
 @dataclass(frozen=True)
 class SafetyConfig:

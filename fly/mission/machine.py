@@ -478,8 +478,7 @@ class GraspMission:
         return self._oriented(_estimate_to_state(est, static))
 
     def _start_distance(self) -> float:
-        ac = self.cfg.approach
-        return ac.start_distance_m if ac.start_distance_m is not None else 1.5 * self.speed + 1.0
+        return self.cfg.approach.start_distance(self.speed)
 
     def _start_for(self, target: TargetState) -> Setpoint:
         """The aligned start: a point fixed in the target's grasp frame G (``start_distance``
