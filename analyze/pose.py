@@ -3,7 +3,9 @@
 Planning time = the ``plan`` mission event (the instant the grasp trajectory was
 computed from the estimate). Translation error = estimate - truth in the grasp frame (m);
 rotation error = geodesic angle of ``R_truth^T R_est`` (rad); yaw error = wrapped
-difference of the headings about world z (rad).
+difference of the headings about world z (rad). For a symmetric object (the med-kit and the box look the same
+after half a turn, :mod:`softdrone_core.symmetry`) both are taken to the nearest equivalent of the truth: a
+detector labels the canonical pose, and the grasp is the same in either.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import numpy as np
 
 from softdrone_core.errors import AnalyzeInputError
 from softdrone_core.frames import wrap_angle
+from softdrone_core.objects import ObjectModel, builtin_object_names, load_object
+from softdrone_core.symmetry import symmetric_rotation_error
 from softdrone_core.transforms import rotation_angle
 
 from .readers import TARGET_ESTIMATE, TARGET_GROUND_TRUTH, LogData
@@ -73,14 +77,28 @@ def _pose_at(tr: Trajectory, t_s: float, what: str) -> tuple[np.ndarray, np.ndar
 
 
 def compute_pose_error(
-    estimate: Trajectory, truth: Trajectory, t_plan_s: float, R_world_grasp: np.ndarray
+    estimate: Trajectory,
+    truth: Trajectory,
+    t_plan_s: float,
+    R_world_grasp: np.ndarray,
+    object_model: ObjectModel | None = None,
 ) -> PoseErrorResult:
+    """Errors at ``t_plan_s``; with ``object_model``, rotation and yaw up to its declared symmetries."""
     p_e, R_e = _pose_at(estimate, t_plan_s, "target estimate")
     p_t, R_t = _pose_at(truth, t_plan_s, "target ground truth")
     e = (p_e - p_t) @ R_world_grasp
-    rot = rotation_angle(R_t.T @ R_e)
-    yaw = float(wrap_angle(np.arctan2(R_e[1, 0], R_e[0, 0]) - np.arctan2(R_t[1, 0], R_t[0, 0])))
-    return PoseErrorResult(float(t_plan_s), e, float(rot), yaw)
+    if object_model is not None and object_model.symmetries:
+        rot, yaw = symmetric_rotation_error(object_model, R_e, R_t)
+    else:
+        rot = rotation_angle(R_t.T @ R_e)
+        yaw = float(wrap_angle(np.arctan2(R_e[1, 0], R_e[0, 0]) - np.arctan2(R_t[1, 0], R_t[0, 0])))
+    return PoseErrorResult(float(t_plan_s), e, float(rot), float(yaw))
+
+
+def _flight_object(log: LogData) -> ObjectModel | None:
+    """The built-in object the flight's metadata names (for its symmetries), else None."""
+    name = str((log.metadata or {}).get("object") or "")
+    return load_object(name) if name in builtin_object_names() else None
 
 
 def pose_error_of_log(log: LogData, R_world_grasp: np.ndarray, t_plan_s: float | None = None) -> PoseErrorResult:
@@ -89,4 +107,5 @@ def pose_error_of_log(log: LogData, R_world_grasp: np.ndarray, t_plan_s: float |
         log.trajectory(TARGET_GROUND_TRUTH),
         planning_time(log, t_plan_s),
         R_world_grasp,
+        _flight_object(log),
     )

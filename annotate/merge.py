@@ -8,6 +8,10 @@ apart). The category lists the objects and their first channel (``objects``), an
 names its ``object``, so evaluation can report each object alone. This is how the shipped detector
 covers the med-kit, the box and the bottle in one ResNet-18 (12 MB INT8 instead of three).
 
+A built-in object with a declared symmetry (the med-kit, the box) gets its labels in the canonical
+equivalent pose (:func:`softdrone_core.symmetry.canonical_annotation`) where a source dataset was written
+before softdrone labelled them so; annotations that are canonical already are kept as they are.
+
 Image and depth files are hard-linked where the file system allows it (else copied); the sources are
 left as they are.
 """
@@ -23,6 +27,8 @@ from softdrone_core.coco import SCHEMA, SPLITS
 from softdrone_core.errors import AnnotateInputError
 from softdrone_core.io import atomic_output_dir, atomic_write_text, read_json, write_json
 from softdrone_core.keypoint_model import OBJECT_SEPARATOR
+from softdrone_core.objects import ObjectModel, builtin_object_names, load_object
+from softdrone_core.symmetry import canonical_annotation
 
 
 def _link(src: pathlib.Path, dst: pathlib.Path) -> None:
@@ -38,6 +44,14 @@ def _category(doc: dict, path: pathlib.Path) -> dict:
     if len(cats) != 1:
         raise AnnotateInputError(f"{path}: expected one keypoint category, found {len(cats)}")
     return cats[0]
+
+
+def _symmetric_object(name: str, keypoints: list[str]) -> ObjectModel | None:
+    """The built-in object ``name`` when it has these keypoints and a declared symmetry, else None."""
+    if name not in builtin_object_names():
+        return None
+    obj = load_object(name)
+    return obj if obj.symmetries and list(obj.keypoint_names) == list(keypoints) else None
 
 
 def merge_datasets(
@@ -93,6 +107,7 @@ def merge_datasets(
                     if a.get("category_id") == cat_id:
                         by_image.setdefault(a["image_id"], []).append(a)
                 k0, k = o["first_channel"], len(o["keypoints"])
+                sym = _symmetric_object(o["name"], o["keypoints"])
                 for im in doc["images"]:
                     image_id += 1
                     stem = f"{image_id:06d}"
@@ -104,6 +119,8 @@ def merge_datasets(
                     new["source_dataset"] = str(src)
                     images.append(new)
                     for a in by_image.get(im["id"], []):
+                        if sym is not None:
+                            a = canonical_annotation(sym, a)
                         ann_id += 1
                         kps = [0.0, 0.0, 0] * k0 + list(a["keypoints"]) + [0.0, 0.0, 0] * (K - k0 - k)
                         anns.append(dict(a, id=ann_id, image_id=image_id, keypoints=kps, object=o["name"]))

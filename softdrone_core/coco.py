@@ -14,7 +14,9 @@ v=2 visible), ``num_keypoints`` = count of v > 0, ``bbox`` from the labelled
 keypoints clipped to the image, 1-based skeleton. Extra per-image fields:
 ``depth_file``, ``stamp_ns``, ``source`` (bag), ``frame_index``, ``camera``
 (intrinsics of the stored image). Extra per-annotation fields: ``T_cam_object``
-(4x4, object pose in the camera optical frame, m) and ``distance_m``.
+(4x4, object pose in the camera optical frame, m) and ``distance_m``. For an object with a declared
+symmetry (``symmetry_yaw_deg``) the labels and ``T_cam_object`` are those of the canonical equivalent pose
+and ``symmetry_yaw_deg`` says which turn was applied (:mod:`softdrone_core.symmetry`).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from .camera import PinholeCamera
 from .errors import InputError
 from .io import atomic_write_text, read_json
 from .objects import ObjectModel
+from .symmetry import canonical_annotation
 from .transforms import SE3
 
 SCHEMA = "softdrone.coco/1"
@@ -180,6 +183,7 @@ class CocoDatasetWriter:
             cv2.imwrite(str(self.root / d_rel), np.asarray(depth_mm, dtype=np.uint16))
             image["depth_file"] = d_rel
         ann = keypoint_annotation(sum(len(v) for v in self._anns.values()) + 1, image_id, uv, vis, w, h, T_cam_object)
+        ann = canonical_annotation(self.obj, ann)
         if extra:
             ann.update(extra)
         self._images[split].append(image)
@@ -201,7 +205,7 @@ class CocoDatasetWriter:
         if not (self.root / image["file_name"]).is_file():
             raise ValueError(f"image {image_id}: {image['file_name']} is not under {self.root}")
         self._images[split].append(image)
-        self._anns[split].append(annotation)
+        self._anns[split].append(canonical_annotation(self.obj, annotation))
         self._image_ids.add(image_id)
         return image_id
 

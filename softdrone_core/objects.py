@@ -34,6 +34,9 @@ class _ObjectFile:
     keypoints: list[KeypointSpec]
     skeleton: list[tuple[str, str]] = field(default_factory=list)
     color_rgb: tuple[int, int, int] = (200, 30, 30)
+    # rotations about the object's z axis (deg) that map its shape and its keypoints onto themselves and that a
+    # camera cannot tell apart (a plain box's 180 deg): the labels and the pose are then defined up to them
+    symmetry_yaw_deg: list[float] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,9 @@ class ObjectModel:
     keypoints_m: np.ndarray
     skeleton: tuple[tuple[int, int], ...]  # 0-based index pairs into keypoint_names
     color_rgb: tuple[int, int, int]
+    # (angle about z in rad, keypoint permutation) per declared symmetry; perm[i] = the keypoint that lands where
+    # keypoint i was (-1: none, an unpaired keypoint such as the med-kit's handle): softdrone_core.symmetry
+    symmetries: tuple[tuple[float, tuple[int, ...]], ...] = ()
 
     @property
     def num_keypoints(self) -> int:
@@ -94,6 +100,19 @@ def _validate(raw: _ObjectFile, source: str) -> ObjectModel:
                 raise ConfigError(f"{source}: field 'skeleton[{i}]': unknown keypoint '{n}'; known: {', '.join(names)}")
         skel.append((names.index(a), names.index(b)))
     pts.setflags(write=False)
+    from .symmetry import keypoint_permutation
+
+    symmetries = []
+    for i, deg in enumerate(raw.symmetry_yaw_deg):
+        where = f"{source}: field 'symmetry_yaw_deg[{i}]'"
+        if not (isinstance(deg, (int, float)) and 0.0 < float(deg) < 360.0):
+            raise ConfigError(f"{where}: expected an angle in (0, 360) deg, got {deg!r}")
+        if raw.shape == "box" and abs(float(deg) - 180.0) > 1e-9 and abs(dims[0] - dims[1]) > 1e-6:
+            raise ConfigError(f"{where}: a box with l1 != l2 is symmetric only under 180 deg, got {deg}")
+        perm = keypoint_permutation(pts, np.radians(float(deg)))
+        if sum(p >= 0 for p in perm) < 3:
+            raise ConfigError(f"{where}: fewer than 3 keypoints map onto keypoints under {deg} deg about z")
+        symmetries.append((float(np.radians(float(deg))), perm))
     return ObjectModel(
         name=raw.name,
         mass_kg=raw.mass_kg,
@@ -104,6 +123,7 @@ def _validate(raw: _ObjectFile, source: str) -> ObjectModel:
         keypoints_m=pts,
         skeleton=tuple(skel),
         color_rgb=(int(raw.color_rgb[0]), int(raw.color_rgb[1]), int(raw.color_rgb[2])),
+        symmetries=tuple(symmetries),
     )
 
 

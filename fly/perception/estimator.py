@@ -13,11 +13,12 @@ from __future__ import annotations
 import pathlib
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from softdrone_core.objects import ObjectModel, load_object
+from softdrone_core.symmetry import nearest_equivalent, symmetry_transforms
 from softdrone_core.transforms import SE3
 
 from .backproject import backproject_keypoints
@@ -118,6 +119,8 @@ class TargetEstimator:
                 points[:, 2], cfg.registration, cfg.depth_sigma_k_per_m, cfg.depth_bound_sigmas
             )
         reg = register(self.object_model.keypoints_m, points, cfg.registration, bounds, sigmas)
+        if reg.valid and self.object_model.symmetries:
+            reg = self._nearest_equivalent(reg, frame.stamp_s, T_world_camera)
         t2 = time.perf_counter()
         timings["registration_ms"] = 1e3 * (t2 - t1)
         if not reg.valid:
@@ -145,6 +148,24 @@ class TargetEstimator:
             reg.inlier_mask,
             timings_ms=timings,
         )
+
+    def _nearest_equivalent(self, reg, stamp_s: float, T_world_camera: SE3):
+        """A symmetric object's registration turned to the equivalent pose nearest the running estimate.
+
+        A detector labels a symmetric object in its canonical pose (:mod:`softdrone_core.symmetry`), which
+        flips by half a turn when the camera passes the object's side; the smoother must see one pose, so
+        each measurement takes the equivalent nearest the track. The covariance (right perturbation) turns
+        with it: ``T S Exp(Ad_{S^-1} d) = T Exp(d) S``. Without a track the registration is kept as it is.
+        """
+        est = self.smoother.estimate(stamp_s)
+        if est is None:
+            return reg
+        T_ref = T_world_camera.inverse() @ est.T_world_object
+        T_new, k = nearest_equivalent(self.object_model, reg.T_cam_object, T_ref)
+        if k == 0:
+            return reg
+        A = symmetry_transforms(self.object_model)[k].inverse().adjoint()
+        return replace(reg, T_cam_object=T_new, covariance=A @ reg.covariance @ A.T)
 
     def update(self, frame: CameraFrame, T_world_body: SE3) -> TargetEstimate | None:
         """Feed one frame taken at body pose ``T_world_body``; the estimate at the frame's stamp or None."""

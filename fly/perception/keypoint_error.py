@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softdrone_core.objects import ObjectModel
+from softdrone_core.symmetry import equivalent_poses
 
 from .types import CameraFrame, Keypoints
 
@@ -22,11 +23,22 @@ REFERENCE_WIDTH_PX = 912  # the paper's network input width (train.config.EvalCo
 
 
 def keypoint_errors_px(kp: Keypoints, frame: CameraFrame, object_model: ObjectModel) -> tuple[np.ndarray, int]:
-    """(errors of the detected keypoints that are in view, px; number in view) for one frame with truth."""
+    """(errors of the detected keypoints that are in view, px; number in view) for one frame with truth.
+
+    A symmetric object is scored against the equivalent of the true pose its detections fit best (the
+    detector labels its canonical pose, :mod:`softdrone_core.symmetry`): a half-turned labelling is not an error.
+    """
     if frame.truth is None:
         return np.zeros(0), 0
+    scored = [_errors_against(kp, frame, object_model, T) for T in equivalent_poses(object_model, frame.truth)]
+    return min(scored, key=lambda en: (float(np.median(en[0])) if en[0].size else np.inf, -en[0].size))
+
+
+def _errors_against(
+    kp: Keypoints, frame: CameraFrame, object_model: ObjectModel, T_cam_object
+) -> tuple[np.ndarray, int]:
     cam = frame.camera
-    uv_true, in_front = cam.project(frame.truth @ object_model.keypoints_m)
+    uv_true, in_front = cam.project(T_cam_object @ object_model.keypoints_m)
     in_view = (
         in_front
         & (uv_true[:, 0] >= -0.5)

@@ -4,6 +4,9 @@ mass_kg: 0.115            # paper, Materials and Methods
 shape: box
 dimensions_m: [0.12, 0.16, 0.10]   # approximate
 grasp_axis: [1.0, 0.0, 0.0]
+# half a turn about z maps the corners onto each other; the front label does not tell the ends apart at the
+# detector's scale (softdrone_core/symmetry.py)
+symmetry_yaw_deg: [180]
 color_rgb: [176, 130, 80]
 keypoints:
   - {name: bottom_front_left,  p_m: [ 0.06,  0.08, 0.00]}

@@ -6,6 +6,9 @@ mass_kg: 0.148            # paper, Materials and Methods
 shape: box
 dimensions_m: [0.13, 0.20, 0.07]   # l1 (along grasp axis), l2 (lateral), height
 grasp_axis: [1.0, 0.0, 0.0]
+# half a turn about z maps the corners onto each other; the handle (front face) is a few pixels at the
+# detector's scale, so a camera does not tell the ends apart (softdrone_core/symmetry.py)
+symmetry_yaw_deg: [180]
 color_rgb: [200, 30, 30]
 keypoints:
   - {name: bottom_front_left,  p_m: [ 0.065,  0.10, 0.00]}

@@ -79,6 +79,15 @@ def test_tracking_and_pose_errors_come_out_in_the_grasp_frame(tmp_path):
     assert a.pose.t_plan_s == pytest.approx(6.0)
 
 
+@pytest.mark.parametrize("obj, expect_deg", [("medkit", 3.0), ("bottle", 3.0 - 180.0)])
+def test_a_half_turned_estimate_of_a_symmetric_object_is_only_its_small_error(tmp_path, obj, expect_deg):
+    """The detector labels the med-kit in its canonical pose (softdrone_core.symmetry): an estimate half a turn
+    off is 3 deg off, not 183; the bottle declares no symmetry, so there the half turn is the error."""
+    a = analyze_flight(write_flight(tmp_path / "f", obj=obj, pose_yaw_rad=np.pi + np.radians(3.0)))
+    assert np.degrees(a.pose.yaw_error_rad) == pytest.approx(expect_deg, abs=1e-4)
+    assert np.degrees(a.pose.rotation_error_rad) == pytest.approx(abs(expect_deg), abs=1e-4)
+
+
 def test_s1_bounds_follow_the_gripper_and_object_dimensions():
     medkit = load_object("medkit")
     b = error_bounds(medkit.dimensions_m)

@@ -279,3 +279,21 @@ def labels_doc(
         "bag": bag_name or pathlib.Path(scene.path).name,
         "frames": out,
     }
+
+
+def canonical_truth(obj, annotation: dict, uv_gt: np.ndarray) -> np.ndarray:
+    """The true pixels (K, 2) relabelled as the dataset labels them: a symmetric object's labels follow the
+    canonical equivalent pose (softdrone_core.symmetry); NaN for an unpaired keypoint in a turned view."""
+    from softdrone_core.symmetry import applied_turn, relabel
+
+    uv, _ = relabel(obj, applied_turn(obj, annotation), np.asarray(uv_gt, float), np.ones(len(uv_gt), int))
+    return uv
+
+
+def canonical_mask(obj, annotation: dict, mask: np.ndarray) -> np.ndarray:
+    """A per-keypoint boolean mask relabelled like :func:`canonical_truth`."""
+    from softdrone_core.symmetry import applied_turn, relabel
+
+    m = np.asarray(mask, bool)
+    _, vis = relabel(obj, applied_turn(obj, annotation), np.zeros((len(m), 2)), m.astype(int))
+    return vis > 0

@@ -12,7 +12,13 @@ from softdrone_core.camera import PixelMap
 from softdrone_core.coco import load_coco_keypoints, oks_sigmas
 from softdrone_core.objects import load_object
 from softdrone_core.transforms import SE3
-from tests.annotate.annotate_scene import T_BOARD_OBJECT, labels_doc, write_scene_bag
+from tests.annotate.annotate_scene import (
+    T_BOARD_OBJECT,
+    canonical_mask,
+    canonical_truth,
+    labels_doc,
+    write_scene_bag,
+)
 
 OBJ = load_object("medkit")
 LABELLED = (1, 5, 9)  # three labelled frames, as the acceptance asks
@@ -50,8 +56,9 @@ def test_projected_keypoints_match_ground_truth_in_every_frame(scene, dataset):
     for s in samples:
         i = s.image["frame_index"]
         ok = s.visibility > 0
-        errs += list(np.linalg.norm(s.uv_px[ok] - scene.uv_gt[i][ok], axis=1))
-        hidden_v += list(s.visibility[scene.hidden[i]])
+        gt = canonical_truth(OBJ, s.annotation, scene.uv_gt[i])
+        errs += list(np.linalg.norm(s.uv_px[ok] - gt[ok], axis=1))
+        hidden_v += list(s.visibility[canonical_mask(OBJ, s.annotation, scene.hidden[i])])
         assert s.depth_path is not None and s.depth_path.exists()
     errs = np.array(errs)
     assert np.median(errs) <= 1.0 and np.percentile(errs, 95) <= 2.5
@@ -144,7 +151,7 @@ def test_align_cad_projects_every_keypoint_and_reports_residuals(scene, tmp_path
     assert fit["ok"] and fit["rms_m"] < 0.005 and fit["residuals_m"]["handle_center"] is None
     k = OBJ.index("handle_center")
     errs = [
-        np.linalg.norm(s.uv_px[k] - scene.uv_gt[s.image["frame_index"], k])
+        np.linalg.norm(s.uv_px[k] - canonical_truth(OBJ, s.annotation, scene.uv_gt[s.image["frame_index"]])[k])
         for s in _samples(res.dataset)
         if s.visibility[k] > 0
     ]
@@ -186,7 +193,11 @@ def test_ros2_bags_and_jpeg_colour_work_the_same(tmp_path, fmt, encoding):
     res = run_annotate([scene.path], "medkit", lp, tmp_path / "ds", jobs=1, write_depth=False)
     assert res.summary["board_found"] == 4 and res.summary["visibility_mode"] == "depth"
     errs = [
-        np.linalg.norm(s.uv_px[s.visibility > 0] - scene.uv_gt[s.image["frame_index"]][s.visibility > 0], axis=1)
+        np.linalg.norm(
+            s.uv_px[s.visibility > 0]
+            - canonical_truth(OBJ, s.annotation, scene.uv_gt[s.image["frame_index"]])[s.visibility > 0],
+            axis=1,
+        )
         for s in _samples(res.dataset)
     ]
     assert np.median(np.concatenate(errs)) < 1.5
@@ -203,7 +214,7 @@ def test_a_click_off_the_consensus_is_flagged_in_the_summary_and_left_out(scene,
     assert [(f["keypoint"], f["click"]) for f in flagged] == [("top_front_left", 1)] and flagged[0]["residual_px"] > 3
     k = OBJ.index("top_front_left")
     errs = [
-        np.linalg.norm(s.uv_px[k] - scene.uv_gt[s.image["frame_index"], k])
+        np.linalg.norm(s.uv_px[k] - canonical_truth(OBJ, s.annotation, scene.uv_gt[s.image["frame_index"]])[k])
         for s in _samples(res.dataset)
         if s.visibility[k] > 0
     ]

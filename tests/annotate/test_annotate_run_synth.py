@@ -7,7 +7,11 @@ import pytest
 
 from annotate.pipeline import run_annotate
 from annotate.synth import labels_from_sidecar, run_synth
+from softdrone_core.objects import load_object
 from softdrone_core.transforms import SE3
+from tests.annotate.annotate_scene import canonical_mask, canonical_truth
+
+OBJ = load_object("medkit")
 
 pytestmark = pytest.mark.slow
 
@@ -34,10 +38,16 @@ def test_three_labelled_frames_give_accurate_keypoints_board_poses_and_occlusion
             n_images += 1
             fr = truth["frames"][im["frame_index"]]
             k = np.array(ann["keypoints"], float).reshape(-1, 3)
-            for j, uv in enumerate(fr["keypoints_uv_px"]):
-                if k[j, 2] > 0 and uv is not None:
+            uv_true = np.array([[np.nan, np.nan] if uv is None else uv for uv in fr["keypoints_uv_px"]], float)
+            scene_hidden = np.array(
+                [v == 1 and o == "scene" for v, o in zip(fr["visibility"], fr["occluder"], strict=True)]
+            )
+            uv_true = canonical_truth(OBJ, ann, uv_true)  # a symmetric object's labels follow the canonical pose
+            scene_hidden = canonical_mask(OBJ, ann, scene_hidden)
+            for j, uv in enumerate(uv_true):
+                if k[j, 2] > 0 and np.isfinite(uv).all():
                     errs.append(np.linalg.norm(k[j, :2] - uv))
-                if fr["visibility"][j] == 1 and fr["occluder"][j] == "scene":
+                if scene_hidden[j]:
                     hidden_v.append(k[j, 2])
             T_cam_board = SE3.from_matrix(np.array(fr["T_world_cam"])).inverse() @ T_world_board
             t_err_at_1m.append(

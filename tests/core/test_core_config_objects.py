@@ -135,3 +135,12 @@ def test_overrides_on_a_non_mapping_file_are_a_config_error_naming_the_file(tmp_
     q.write_text("smoother: 3\n")
     with pytest.raises(ConfigError, match=r"scalar_section\.yaml: field 'smoother': expected a mapping"):
         load_config(q, Inner, overrides={"smoother.lag_s": 2})
+
+
+def test_an_object_file_with_an_impossible_symmetry_is_refused():
+    with pytest.raises(ConfigError, match=r"symmetry_yaw_deg\[0\].*only under 180"):
+        object_from_dict(_obj(dimensions_m=[0.1, 0.2, 0.1], symmetry_yaw_deg=[90]), "t.yaml")
+    with pytest.raises(ConfigError, match="fewer than 3 keypoints"):
+        object_from_dict(_obj(symmetry_yaw_deg=[180]), "t.yaml")
+    with pytest.raises(ConfigError, match=r"expected an angle in \(0, 360\)"):
+        object_from_dict(_obj(symmetry_yaw_deg=[360]), "t.yaml")

@@ -155,3 +155,58 @@ def test_per_point_bounds_only_for_points_from_a_depth_image(monkeypatch, depth_
         np.testing.assert_allclose(seen["bounds"][ok], np.maximum(0.01, 3 * k * seen["z"][ok] ** 2))
     else:  # per-keypoint depths (or no model): the fixed c, as before
         assert seen["bounds"] is None
+
+
+class _HalfTurnedEveryOtherFrame:
+    """The oracle, with every other frame labelled in the half-turned pose (as a detector labels a symmetric
+    object in its canonical pose when the camera passes the object's side)."""
+
+    name = "half-turned"
+
+    def __init__(self, obj, source):
+        self.obj, self.source, self.n = obj, source, 0
+        self.perm = np.array(load_object("medkit").symmetries[0][1])
+
+    def detect(self, frame, T_world_camera=None):
+        from dataclasses import replace
+
+        kp = self.source.detect(frame, T_world_camera=T_world_camera)
+        self.n += 1
+        if self.n % 2:
+            return kp
+
+        def take(a):
+            if a is None:
+                return None
+            paired = (self.perm >= 0).reshape((-1,) + (1,) * (a.ndim - 1))
+            return np.where(paired, a[np.maximum(self.perm, 0)], np.nan)
+
+        return replace(
+            kp, uv_px=take(kp.uv_px), confidence=np.nan_to_num(take(kp.confidence)), depth_m=take(kp.depth_m)
+        )
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_a_symmetric_objects_half_turned_measurements_join_the_track(symmetric):
+    """With the med-kit's declared symmetry the half-turned frames resolve to the track's pose and every one is
+    used; for an object that declares none the smoother's gate throws half the frames away (what the
+    resolution prevents)."""
+    from dataclasses import replace
+
+    obj = load_object("medkit")
+    if not symmetric:
+        obj = replace(obj, symmetries=())
+    src = _HalfTurnedEveryOtherFrame(obj, _oracle(pixel_sigma_px=0.5, depth_sigma_m=0.002, seed=2))
+    est = TargetEstimator(obj, src, T_BODY_CAMERA)
+    yaw_err, status = [], []
+    for i in range(60):
+        t = i / 30
+        e = est.update(CameraFrame(t, CAM), _body_pose(t, constant_velocity_target))
+        status.append(est.last_record.status)
+        if t >= 1.0:
+            yaw_err.append(abs(np.degrees(e.T_world_object.yaw() - constant_velocity_target(t).yaw())))
+    assert max(yaw_err) < 3.0
+    if symmetric:
+        assert status[0] == "reset" and all(s == "ok" for s in status[1:])
+    else:
+        assert status.count("gated") >= 25

@@ -50,3 +50,16 @@ def test_keypoints_outside_the_image_or_behind_the_camera_do_not_count():
     scored = ScoredSource(_Shifted(obj), obj)
     scored.meter.add(np.zeros(0), 0, 456)
     assert scored.meter.summary()["detection_rate"] is None and scored.meter.summary()["median_px"] is None
+
+
+def test_a_half_turned_labelling_of_a_symmetric_object_is_not_an_error():
+    """The detector labels the med-kit in its canonical pose: detections of the half-turned pose score 0 px,
+    while on the bottle (no symmetry) the same turn is a large error."""
+    cam = load_camera("d455_color").resize(456, 256)
+    T_cam_obj = SE3.from_rotvec([0.0, 0.0, 0.4], [0.0, 0.1, 1.5])
+    for name, expect_zero in (("medkit", True), ("bottle", False)):
+        obj = load_object(name)
+        uv, _ = cam.project(T_cam_obj @ SE3.from_yaw(np.pi) @ obj.keypoints_m)
+        err, n = keypoint_errors_px(Keypoints(uv, np.ones(len(uv))), CameraFrame(0.0, cam, truth=T_cam_obj), obj)
+        assert n > 0
+        assert (np.median(err) < 1e-6) == expect_zero
