@@ -497,6 +497,12 @@ def _run(
             time.perf_counter() - t_start,
             sheet is not None,
         )
+        if obj.symmetries:  # how many labels follow the canonical pose (softdrone_core.symmetry), and which could not
+            summary["symmetry"] = {
+                "symmetry_yaw_deg": [round(float(np.degrees(a)), 6) for a, _ in obj.symmetries],
+                "turned": sum(1 for a in all_anns if float(a.get("symmetry_yaw_deg") or 0.0) != 0.0),
+                "without_object_pose": sum(1 for a in all_anns if "symmetry_yaw_deg" not in a),
+            }
         write_json(tmp / "summary.json", summary)
         atomic_write_text(
             tmp / "config.yaml",

@@ -69,6 +69,8 @@ def test_summary_counts_frames_rejections_and_visibility(dataset):
     s = json.loads((dataset.dataset / "summary.json").read_text())
     assert s == dataset.summary  # written as returned
     assert s["frames_read"] == 12 and s["board_found"] == 11 and s["rejected"]["not_found"] == 1
+    # the med-kit is symmetric: every label follows the canonical pose (the CAD fit gives each frame's object pose)
+    assert s["symmetry"]["symmetry_yaw_deg"] == [180.0] and s["symmetry"]["without_object_pose"] == 0
     assert s["labelled_frames"] == 3 and s["exported"]["total"] == 11
     assert s["visibility_mode"] == "depth" and s["visibility"]["1"] > 0 and s["visibility"]["2"] > 0
     assert s["board_reprojection_px"]["max"] <= 0.75
