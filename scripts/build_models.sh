@@ -7,13 +7,13 @@
 # One ResNet-18 over all three objects' keypoints (channels "<object>/<keypoint>"): the flight picks the
 # flown object's channels by name. One 12 MB INT8 network instead of three (the issue's 25 MB budget).
 #
-#   make models                          # the shipped settings (about 1.7 h on 2 CPU cores)
+#   make models                          # the shipped settings (about 2.6 h on 2 CPU cores)
 #   MODELS_TINY=1 make models MODELS_OUT=/tmp/models   # smoke run: minutes, a useless model
 #
 # Settings (environment): OBJECTS, MODELS_OUT (default sample_data/models), MODELS_WORK (build/models),
 # TRAIN_FRAMES, TRAIN_SCENES, TEST_FRAMES, TEST_SCENES (per object), TRAIN_SIZE, TEST_SIZE, INPUT_SIZE,
 # UPSAMPLE, WARMUP_STDEV, WARMUP_EPOCHS, WARMUP_IMAGES, WARMUP_VAL, EPOCHS, LR_STEPS, BATCH, WORKERS, STDEV,
-# PEAK_WEIGHT, MAX_MINUTES, MAX_VAL, PRECISION, SEED, NAME.
+# PEAK_WEIGHT, MAX_MINUTES, MAX_VAL, FT_EPOCHS, FT_LR_STEPS, FT_MAX_MINUTES, PRECISION, SEED, NAME.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -27,6 +27,7 @@ if [[ "${MODELS_TINY:-0}" == 1 ]]; then   # smoke run of the whole chain (the mo
   : "${TRAIN_FRAMES:=6}" "${TRAIN_SCENES:=2}" "${TEST_FRAMES:=2}" "${TEST_SCENES:=1}" "${TRAIN_SIZE:=320x180}"
   : "${TEST_SIZE:=320x180}" "${INPUT_SIZE:=114x32}" "${UPSAMPLE:=8}" "${EPOCHS:=1}" "${LR_STEPS:=[]}"
   : "${BATCH:=4}" "${WORKERS:=0}" "${MAX_VAL:=8}" "${WARMUP_EPOCHS:=1}" "${WARMUP_IMAGES:=8}" "${WARMUP_VAL:=4}"
+  : "${FT_EPOCHS:=1}" "${FT_LR_STEPS:=[]}"
 fi
 TRAIN_FRAMES=${TRAIN_FRAMES:-1200}   # per object: 48 domain-randomised scenes x 25 flight-like views
 TRAIN_SCENES=${TRAIN_SCENES:-48}
@@ -48,6 +49,9 @@ STDEV=${STDEV:-0.1}                  # cmap sigma / map height (trt_pose 0.025; 
 PEAK_WEIGHT=${PEAK_WEIGHT:-10}
 MAX_MINUTES=${MAX_MINUTES:-55}
 MAX_VAL=${MAX_VAL:-300}              # validation images per epoch (of 720): the held-out test set judges
+FT_EPOCHS=${FT_EPOCHS:-10}           # stage 3: a second full-data pass from stage 2, learning rate stepped again
+FT_LR_STEPS=${FT_LR_STEPS:-[6,9]}
+FT_MAX_MINUTES=${FT_MAX_MINUTES:-50}
 NAME=${NAME:-$(echo "$OBJECTS" | tr ' ' '_')}
 
 mkdir -p "$WORK"
@@ -77,13 +81,19 @@ run "$SD" train fit "$WORK/all/train" --out "$WORK/all/warmup" --input-size "$IN
 run "$SD" train fit "$WORK/all/train" --out "$WORK/all/run" --init "$WORK/all/warmup" --stdev "$STDEV" \
     --epochs "$EPOCHS" --batch-size "$BATCH" --workers "$WORKERS" --seed "$SEED" --max-minutes "$MAX_MINUTES" \
     --set "lr_steps=$LR_STEPS" --set "targets.peak_weight=$PEAK_WEIGHT" --set "max_val_images=$MAX_VAL" --overwrite
-run "$SD" train eval "$WORK/all/run" "$WORK/all/test" --out "$WORK/all/eval_test" --overwrite
-run "$SD" train export "$WORK/all/run" --format onnx --precision "$PRECISION" --calibration "$WORK/all/train" \
+# Stage 3: stage 2 was still improving at its time limit; a second pass from its weights with the learning rate
+# stepped again (the shipped model's stage 2 had the labels before softdrone_core.symmetry; this stage, on the
+# canonical labels, took its held-out median from 13.6 px to the figure in eval.json).
+run "$SD" train fit "$WORK/all/train" --out "$WORK/all/run3" --init "$WORK/all/run" --stdev "$STDEV" \
+    --epochs "$FT_EPOCHS" --batch-size "$BATCH" --workers "$WORKERS" --seed "$SEED" --max-minutes "$FT_MAX_MINUTES" \
+    --set "lr_steps=$FT_LR_STEPS" --set "targets.peak_weight=$PEAK_WEIGHT" --set "max_val_images=$MAX_VAL" --overwrite
+run "$SD" train eval "$WORK/all/run3" "$WORK/all/test" --out "$WORK/all/eval_test" --overwrite
+run "$SD" train export "$WORK/all/run3" --format onnx --precision "$PRECISION" --calibration "$WORK/all/train" \
     --out "$WORK/all/export" --overwrite
 # the shipped folder: the model, its training record, the held-out evaluation with the compact choice's cost
 dst="$OUT/$NAME"
 rm -rf "$dst.partial" && mkdir -p "$dst.partial"
-cp "$WORK/all/export/model.json" "$WORK/all/export/model.onnx" "$WORK/all/run/config.yaml" "$WORK/all/run/metrics.csv" \
+cp "$WORK/all/export/model.json" "$WORK/all/export/model.onnx" "$WORK/all/run3/config.yaml" "$WORK/all/run3/metrics.csv" \
    "$cmds" "$dst.partial/"
 cp "$WORK/all/eval_test/error_vs_distance.png" "$dst.partial/" 2>/dev/null || true
 .venv/bin/python - "$WORK/all/eval_test/eval.json" "$WORK/all/export/model.json" "$dst.partial/eval.json" \

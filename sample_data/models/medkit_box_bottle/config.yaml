@@ -36,12 +36,12 @@ eval:
   - 3.0
   - 4.0
   - 6.0
-epochs: 12
+epochs: 10
 batch_size: 16
 lr: 0.001
 lr_steps:
+- 6
 - 9
-- 11
 lr_gamma: 0.1
 weight_decay: 0.0
 workers: 1
@@ -56,5 +56,5 @@ cache_max_mb: 2048
 max_train_images: null
 max_val_images: 300
 ddp_backend: auto
-init: build/models/all/warmup/checkpoints/best.pt
+init: build/models/all/run/checkpoints/best.pt
 allow_resize: false
