@@ -264,7 +264,7 @@ def bench_step(repeats: int, threads: int, model_dir: str | None, precisions, pa
     import cv2
 
     from fly.perception.backproject import backproject_keypoints
-    from softdrone_core.keypoint_model import KeypointModel, _onnx_runner, parse_cmap
+    from softdrone_core.keypoint_model import KeypointModel, _onnx_runner, object_channels, parse_cmap
 
     obj, f = _flight_frame()
     _, jpg = cv2.imencode(".jpg", cv2.cvtColor(f.rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
@@ -320,6 +320,9 @@ def bench_step(repeats: int, threads: int, model_dir: str | None, precisions, pa
                     cmap[0], km.meta.cmap_threshold, km.meta.refine_window, km.meta.stride, km.meta.input_size
                 )
                 uv = pm.inverse(uv_net)
+                if len(uv) != obj.num_keypoints:  # a network over several objects: this object's channels
+                    ch, _ = object_channels(km.meta.keypoint_names, obj.name, obj.keypoint_names)
+                    uv = uv[ch]
                 c.append(time.perf_counter())
                 if not label.startswith("model"):
                     uv = true_uv  # untrained network: the later stages run on the true keypoints

@@ -179,6 +179,7 @@ def run_demo(
 
     def fly():
         from fly.app.campaign import run_sim
+        from fly.app.config import RADIUS_MEDIAN_PER_SIGMA
 
         m = _metrics(ctx["eval"])
         med, rate = m.get("median_error_px"), m.get("detection_rate", 0.0)
@@ -203,6 +204,9 @@ def run_demo(
             model=ctx["model"] if use_model else None,
             seed=seed,
             out=out / "flight",
+            # the registration's per-point bounds take the fine-tuned detector's measured error (as a shipped
+            # model's eval.json gives it to every flight on it)
+            sets={"perception.keypoint_sigma_px_at_912": med / RADIUS_MEDIAN_PER_SIGMA} if use_model else None,
         )
         ctx["flight"] = r
         ctx["flight_keypoints"] = "model" if use_model else "oracle"

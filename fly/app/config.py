@@ -73,6 +73,10 @@ class PerceptionConfig:
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     depth_window_px: int = 2  # median over a 5x5 window: RealSense holes and edge pixels
     depth_foreground_gap_m: float | None = 0.02  # median of the nearest depth cluster (None: whole window)
+    # the detector's pixel error (1 sigma per axis, px at 912 width) widening the registration's per-point bounds
+    # (EstimatorConfig). None: for a model flight, from the model's held-out median error (eval.json beside its
+    # model.json: median / 1.1774, the radius median of a 2-D gaussian), else off
+    keypoint_sigma_px_at_912: float | None = None
 
     def estimator(self) -> EstimatorConfig:
         return EstimatorConfig(
@@ -80,6 +84,7 @@ class PerceptionConfig:
             smoother=self.smoother,
             depth_window_px=self.depth_window_px,
             depth_foreground_gap_m=self.depth_foreground_gap_m,
+            keypoint_sigma_px_at_912=self.keypoint_sigma_px_at_912,
         )
 
 
@@ -136,6 +141,10 @@ class FlightConfig:
             )
             out = replace(out, flight=replace(f, keypoints=kind, model=model if kind == "model" else f.model))
         f = out.flight
+        if f.keypoints == "model" and out.perception.keypoint_sigma_px_at_912 is None:
+            sigma = model_keypoint_sigma_px(f.model)
+            if sigma is not None:
+                out = replace(out, perception=replace(out.perception, keypoint_sigma_px_at_912=sigma))
         if f.keypoints == "model" and f.mode == "vision" and _model_crop(f.model) == "bottom_half":
             m = out.mission
             if m.observation == ObservationConfig():
@@ -159,6 +168,27 @@ def _model_crop(model: pathlib.Path | None) -> str | None:
         return json.loads(resolve_metadata_path(model).read_text()).get("crop", "bottom_half")
     except (InputError, OSError, ValueError, AttributeError):
         return None
+
+
+RADIUS_MEDIAN_PER_SIGMA = math.sqrt(2.0 * math.log(2.0))  # median |e| of a 2-D gaussian, in per-axis sigmas
+
+
+def model_keypoint_sigma_px(model: pathlib.Path | None) -> float | None:
+    """Per-axis 1-sigma keypoint error (px at 912 width) of a model from its stated held-out median error
+    (``eval.json`` beside ``model.json``, as ``make models`` ships it), or None when it states none."""
+    import json
+
+    from softdrone_core.errors import InputError
+    from softdrone_core.keypoint_model import resolve_metadata_path
+
+    if model is None:
+        return None
+    try:
+        ev = json.loads((resolve_metadata_path(model).parent / "eval.json").read_text())
+        med = float(ev["median_error_px"])
+    except (InputError, OSError, ValueError, KeyError, TypeError):
+        return None
+    return med / RADIUS_MEDIAN_PER_SIGMA if math.isfinite(med) and med > 0 else None
 
 
 BOTTOM_HALF_OBSERVATION_DISTANCE_M = (1.2, 1.5)  # ours: 1.9-2.6 m range to the target, where the detector holds

@@ -13,7 +13,7 @@ import csv
 import pathlib
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -57,6 +57,7 @@ from ..perception.replay import (
     read_pose_track,
 )
 from ..perception.types import CameraFrame, MeasurementRecord, TargetEstimate
+from .config import model_keypoint_sigma_px
 
 
 @dataclass(frozen=True)
@@ -178,7 +179,12 @@ def run_perceive(
         T_body_camera = mounts[opts.mount].T_body_camera
     else:
         T_body_camera = SE3.identity()  # the track is the camera pose (or there is none: camera = world)
-    est = TargetEstimator(obj, source, T_body_camera, opts.estimator)
+    est_cfg = opts.estimator
+    if model is not None and est_cfg.keypoint_sigma_px_at_912 is None:  # the model's stated error widens the bounds
+        sigma = model_keypoint_sigma_px(pathlib.Path(model))
+        if sigma is not None:
+            est_cfg = replace(est_cfg, keypoint_sigma_px_at_912=sigma)
+    est = TargetEstimator(obj, source, T_body_camera, est_cfg)
 
     n = measured = no_pose = no_truth = 0
     first_ns: int | None = None
@@ -318,6 +324,7 @@ def run_perceive(
                             "detector": {"min_confidence": opts.min_confidence, "backend": opts.backend},
                             "depth_window_px": opts.estimator.depth_window_px,
                             "depth_foreground_gap_m": opts.estimator.depth_foreground_gap_m,
+                            "keypoint_sigma_px_at_912": est.config.keypoint_sigma_px_at_912,
                         }
                     },
                     details={"bag": str(bag), "source": summary["source"]},

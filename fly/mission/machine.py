@@ -196,6 +196,7 @@ class GraspMission:
         self._est: TargetEstimate | None = None
         self._history: deque[TargetEstimate] = deque()
         self._flip = False
+        self._axis_ref: np.ndarray | None = None  # the approach axis (world, horizontal) the grasp is flown along
         self._info: dict = {}
         self._check_tracking = False
         self._stop_requested = stop_requested
@@ -465,10 +466,21 @@ class GraspMission:
         return spread <= oc.converge_tolerance_m
 
     def _oriented(self, target: TargetState) -> TargetState:
-        """The target with its frame turned by pi when the grasp is flown from its other end."""
-        if not self._flip:
+        """The target with its frame turned by pi when the grasp is flown from its other end.
+
+        Decided per estimate, by continuity with the approach axis (set at the align, then the last one used): an
+        estimate whose heading jumps by half a turn (a symmetric object, or a cylinder's front and back keypoints
+        taken for each other) keeps the approach it had, where a flag fixed at the align reversed it ("start is
+        2.80 m ahead of the grasp point", measured on the learned detector), while a slowly turning target is
+        followed. The gripper is the same from both ends."""
+        if self._axis_ref is None:
             return target
-        return replace(target, T_world_object=target.T_world_object @ SE3.from_yaw(math.pi))
+        axis = geo.grasp_axis_world(target.T_world_object, self.obj)
+        if float(axis @ self._axis_ref) < 0.0:
+            target = replace(target, T_world_object=target.T_world_object @ SE3.from_yaw(math.pi))
+            axis = -axis
+        self._axis_ref = axis
+        return target
 
     def _target_state(self, t: float, static: bool) -> TargetState:
         est = self._est
@@ -500,6 +512,7 @@ class GraspMission:
         axis = geo.grasp_axis_world(est.T_world_object, self.obj)
         away = geo.grasp_axis_world(est.T_world_object, self.obj, st.p_world)
         self._flip = bool(float(axis @ away) < 0.0)
+        self._axis_ref = away
         static = not self.track_target
         start = self._start_for(self._target_state(v.now(), static))
         move = plan_move(

@@ -23,6 +23,7 @@ from softdrone_core.transforms import SE3
 
 from .backproject import backproject_keypoints
 from .global_pose import world_object_pose
+from .keypoint_error import REFERENCE_WIDTH_PX
 from .keypoint_sources import KeypointSource, ModelSource, ModelSourceConfig, OracleConfig, OracleKeypointSource
 from .registration import RegistrationConfig, register
 from .smoother import SmootherConfig, TargetSmoother
@@ -41,8 +42,15 @@ class EstimatorConfig:
     # c_i = max(c, n_sigma * sigma_z(z_i)) and sigmas max(point_sigma, sigma_z(z_i)). None: the fixed c for all.
     depth_sigma_k_per_m: float | None = 0.002
     depth_bound_sigmas: float = 3.0  # c_i = 3 sigma (c = 10 mm is ~3.3x the 3 mm point sigma, paper)
+    # the keypoint source's pixel error (1 sigma per image axis, px at the paper's 912 px width): a pixel error
+    # moves a back-projected point sideways by z sigma_px / f, which the 10 mm bound (set for the paper's detector)
+    # does not cover at our detector's errors; points from a depth image then get sigma_xy in their bound too.
+    # None: off (the fixed bound and the depth term only)
+    keypoint_sigma_px_at_912: float | None = None
 
     def __post_init__(self) -> None:
+        if self.keypoint_sigma_px_at_912 is not None and not self.keypoint_sigma_px_at_912 > 0:
+            raise ValueError(f"keypoint_sigma_px_at_912 must be > 0 (or None), got {self.keypoint_sigma_px_at_912}")
         if self.depth_sigma_k_per_m is not None and not self.depth_sigma_k_per_m > 0:
             raise ValueError(f"depth_sigma_k_per_m must be > 0 (or None), got {self.depth_sigma_k_per_m}")
         if not self.depth_bound_sigmas > 0:
@@ -50,15 +58,24 @@ class EstimatorConfig:
 
 
 def depth_noise_bounds(
-    z_m: np.ndarray, registration: RegistrationConfig, sigma_k_per_m: float, n_sigma: float
+    z_m: np.ndarray,
+    registration: RegistrationConfig,
+    sigma_k_per_m: float,
+    n_sigma: float,
+    pixel_sigma_rad: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-point registration bounds and sigmas (m) for points at optical depth ``z_m`` (K,) from a depth image.
 
-    ``sigma_z = k z^2``; bound ``max(c, n_sigma sigma_z)``, sigma ``max(point_sigma, sigma_z)``: never tighter than
-    the fixed ones (keypoint and model errors stay), wider where the sensor is noisier (TEASER's per-point beta_i).
+    ``sigma_z = k z^2``, and with ``pixel_sigma_rad`` (the keypoint's pixel error over the focal length) the
+    sideways error ``sigma_xy = z pixel_sigma_rad`` joins it, ``s = sqrt(sigma_z^2 + sigma_xy^2)``; bound
+    ``max(c, n_sigma s)``, sigma ``max(point_sigma, s)``: never tighter than the fixed ones (keypoint and model
+    errors stay), wider where the sensor or the detector is noisier (TEASER's per-point beta_i).
     """
-    sigma_z = sigma_k_per_m * np.asarray(z_m, dtype=float) ** 2
-    return (np.maximum(registration.noise_bound_m, n_sigma * sigma_z), np.maximum(registration.point_sigma_m, sigma_z))
+    z = np.asarray(z_m, dtype=float)
+    s = sigma_k_per_m * z**2
+    if pixel_sigma_rad is not None:
+        s = np.hypot(s, pixel_sigma_rad * z)
+    return (np.maximum(registration.noise_bound_m, n_sigma * s), np.maximum(registration.point_sigma_m, s))
 
 
 class TargetEstimator:
@@ -115,8 +132,13 @@ class TargetEstimator:
             return MeasurementRecord(frame.stamp_s, "no_keypoints", 0, 0, 0, timings_ms=timings)
         bounds = sigmas = None
         if depth_image is not None and cfg.depth_sigma_k_per_m is not None:
+            pixel_sigma_rad = None
+            if cfg.keypoint_sigma_px_at_912 is not None:  # px at 912 -> this camera's px -> rad
+                pixel_sigma_rad = (
+                    cfg.keypoint_sigma_px_at_912 * frame.camera.width / REFERENCE_WIDTH_PX / frame.camera.fx
+                )
             bounds, sigmas = depth_noise_bounds(
-                points[:, 2], cfg.registration, cfg.depth_sigma_k_per_m, cfg.depth_bound_sigmas
+                points[:, 2], cfg.registration, cfg.depth_sigma_k_per_m, cfg.depth_bound_sigmas, pixel_sigma_rad
             )
         reg = register(self.object_model.keypoints_m, points, cfg.registration, bounds, sigmas)
         if reg.valid and self.object_model.symmetries:

@@ -271,3 +271,40 @@ def test_a_moving_start_that_jumps_is_slid_to_with_the_slide_in_the_velocity_fee
     rates = [(b.p_world - a.p_world) / (b.t_s - a.t_s) for a, b in zip(sent[:-1], sent[1:])]
     assert max(np.linalg.norm(r - b.v_world) for r, b in zip(rates, sent[1:])) < 0.05
     assert max(float(np.linalg.norm(r)) for r in rates) > 0.9  # it did slide, at the transit speed
+
+
+class _HalfTurnedAfter(TruthTracker):
+    """The true pose, but its heading half a turn off from ``t_turn`` on (a symmetric object's canonical pose,
+    or a cylinder's front and back keypoints taken for each other)."""
+
+    t_turn = 6.0
+
+    def predict(self, t):
+        e = super().predict(t)
+        if e is None or t < self.t_turn:
+            return e
+        return replace(e, T_world_object=e.T_world_object @ SE3.from_yaw(np.pi))
+
+
+def test_an_estimate_that_turns_by_half_a_turn_after_the_align_keeps_its_approach():
+    """Between the align (5 s) and the plan (8 s) the estimate's heading jumps by pi: the mission keeps flying
+    the grasp axis from the side it aligned on (a flag fixed at the align reversed it: 'plan refused: start is
+    2.50 m ahead of the grasp point')."""
+    from fly.mission.planning import MinSnapGraspPlanner
+
+    veh = KinematicVehicle()
+    m = GraspMission(
+        veh,
+        FakeGripper(),
+        _HalfTurnedAfter(veh, T_OBJ),
+        MinSnapGraspPlanner(),
+        load_object("medkit"),
+        TargetPrior(T_OBJ.t + [0.2, -0.1, 0.0]),
+        1.0,
+        rng=np.random.default_rng(1),
+    )
+    res = m.run()
+    assert res.completed, res.reason
+    np.testing.assert_allclose(res.grasp_point_at_close, T_OBJ.t + [0, 0, 0.215], atol=1e-9)
+    align = next(e[0] for e in res.events if e[1] == "align")
+    assert align < _HalfTurnedAfter.t_turn < next(e[0] for e in res.events if e[1] == "plan")

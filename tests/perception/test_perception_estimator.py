@@ -132,8 +132,9 @@ def test_depth_noise_bounds_grow_with_range_and_never_undercut_the_fixed_bound()
     assert np.isnan(c[2])
 
 
-@pytest.mark.parametrize("depth_image,k", [(True, 0.002), (True, None), (False, 0.002)])
-def test_per_point_bounds_only_for_points_from_a_depth_image(monkeypatch, depth_image, k):
+@pytest.fixture
+def registered(monkeypatch):
+    """What the estimator hands the registration: ``{"bounds": per-point bounds or None, "z": point depths}``."""
     import fly.perception.estimator as E
 
     seen = {}
@@ -144,6 +145,12 @@ def test_per_point_bounds_only_for_points_from_a_depth_image(monkeypatch, depth_
         return real(a, b, cfg, bounds, sigmas)
 
     monkeypatch.setattr(E, "register", spy)
+    return seen
+
+
+@pytest.mark.parametrize("depth_image,k", [(True, 0.002), (True, None), (False, 0.002)])
+def test_per_point_bounds_only_for_points_from_a_depth_image(registered, depth_image, k):
+    seen = registered
     obj = load_object("medkit")
     est = TargetEstimator(
         obj, _oracle(pixel_sigma_px=0.0, depth_sigma_m=0.0), T_BODY_CAMERA, EstimatorConfig(depth_sigma_k_per_m=k)
@@ -210,3 +217,31 @@ def test_a_symmetric_objects_half_turned_measurements_join_the_track(symmetric):
         assert status[0] == "reset" and all(s == "ok" for s in status[1:])
     else:
         assert status.count("gated") >= 25
+
+
+def test_a_keypoint_pixel_error_widens_each_points_bound_by_its_sideways_error():
+    """sigma_xy = z sigma_px / f joins the depth sigma: bound max(c, 3 hypot(k z^2, z sigma_px / f))."""
+    from fly.perception.estimator import depth_noise_bounds
+    from fly.perception.registration import RegistrationConfig
+
+    z = np.array([0.5, 1.5, 3.0])
+    rad = 8.0 / 640.0  # 8 px at f = 640 px
+    c, s = depth_noise_bounds(z, RegistrationConfig(), 0.002, 3.0, rad)
+    expect = np.hypot(0.002 * z**2, rad * z)
+    np.testing.assert_allclose(s, np.maximum(0.003, expect))
+    np.testing.assert_allclose(c, np.maximum(0.01, 3 * expect))
+    assert c[1] == pytest.approx(3 * np.hypot(0.0045, 0.01875))  # 5.8 cm at 1.5 m: 8 px dwarfs the depth noise
+    with pytest.raises(ValueError, match="keypoint_sigma_px_at_912"):
+        EstimatorConfig(keypoint_sigma_px_at_912=0.0)
+
+
+def test_the_estimator_passes_the_keypoint_pixel_error_in_this_cameras_pixels(registered):
+    seen = registered
+    cfg = EstimatorConfig(keypoint_sigma_px_at_912=9.12)  # 9.12 px at 912 = 6.4 px in the 640 px camera
+    est = TargetEstimator(load_object("medkit"), _oracle(pixel_sigma_px=0.0, depth_sigma_m=0.0), T_BODY_CAMERA, cfg)
+    est.update(
+        CameraFrame(0.0, CAM, depth_m=np.full((480, 640), 2.7, np.float32)), _body_pose(0.0, constant_velocity_target)
+    )
+    ok = np.isfinite(seen["z"])
+    z = seen["z"][ok]
+    np.testing.assert_allclose(seen["bounds"][ok], np.maximum(0.01, 3 * np.hypot(0.002 * z**2, z * 6.4 / CAM.fx)))
