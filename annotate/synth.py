@@ -83,8 +83,12 @@ def sweep_poses(
     frames: int,
     distance_m: tuple[float, float] = (0.5, 2.0),
     side: int | None = None,
+    tilt_up_deg: float = 0.0,
 ) -> list[SE3]:
     """A smooth hand-held sweep around ``target_world``: T_world_cam per frame.
+
+    ``tilt_up_deg`` turns the camera up from the look point, so the scene sits below the image centre (by
+    ``fy tan(tilt)`` px), as a drone's down-pitched camera sees its target: data for a bottom-half detector.
 
     Azimuth sweeps 60-100 deg centred on a side view across the world x axis
     (board and object side by side in the image; ``side`` = sign of world y the
@@ -112,7 +116,7 @@ def sweep_poses(
     for k in range(len(s)):
         dirn = np.array([np.cos(el[k]) * np.cos(az[k]), np.cos(el[k]) * np.sin(az[k]), np.sin(el[k])])
         eye = target_world + dist[k] * dirn + eye_shake[k]
-        T = look_at(eye, target_world + look_shake[k])
+        T = look_at(eye, target_world + look_shake[k]) @ SE3.from_rotvec([np.radians(tilt_up_deg), 0.0, 0.0])
         poses.append(T @ SE3.from_rotvec([0.0, 0.0, roll[k]]))
     return poses
 
@@ -152,10 +156,12 @@ def run_synth(
     jpeg_quality: int = 90,
     val_every: int = 5,
     distance_m: tuple[float, float] = (0.5, 2.0),
+    tilt_up_deg: float = 0.0,
 ) -> SynthResult:
     """Render ``frames`` frames of a seeded sweep and write the bag, the sidecar and optionally COCO.
 
-    ``distance_m``: range of camera distances to the scene centre over the sweep.
+    ``distance_m``: range of camera distances to the scene centre over the sweep; ``tilt_up_deg``: the
+    camera turned up from the scene centre by this much (:func:`sweep_poses`).
     ``size`` resizes the D455 colour camera (default intrinsics of the paper) or
     ``camera``. With ``coco_dir`` the ground truth (visibility from the renderer)
     also goes straight into a COCO keypoint dataset (every ``val_every``-th frame
@@ -180,7 +186,7 @@ def run_synth(
     side = int(rng.choice([-1, 1]))
     scene = tabletop_scene(obj, rng, board=board, square_m=square_m, clutter=clutter, occluder=occluder, view_side=side)
     renderer = Renderer(scene)
-    poses = sweep_poses(rng, scene_look_target(scene), frames, distance_m, side)
+    poses = sweep_poses(rng, scene_look_target(scene), frames, distance_m, side, tilt_up_deg)
     topics = CameraTopics().compressed() if compressed else CameraTopics()
     T_wb, T_wo = scene.board.T_world_board, scene.T_world_object
     with contextlib.ExitStack() as stack:

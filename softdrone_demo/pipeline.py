@@ -35,6 +35,11 @@ MODEL_MIN_DETECTION_RATE = 0.9  # ... and at this detection rate on the demo's v
 FINE_TUNE_LR = 2e-4  # ours: a fifth of trt_pose's 1e-3, so a minute on 60 frames adapts rather than overwrites
 SHIPPED_STDEV = 0.1  # the cmap sigma and loss weight the shipped model was trained with (scripts/build_models.sh)
 SHIPPED_PEAK_WEIGHT = 10.0
+# the sweep's camera turned up from the scene centre, so the target sits at ~0.72 H (fy tan(14 deg) = 0.22 H
+# below the centre at the D455's 58 deg vertical field of view): where the shipped detector, which sees the
+# bottom half of the frame like the flight, looks for it. Centred (0 deg), the target straddled the crop's edge:
+# the shipped model scored 185 px on the demo's val frames and the minute's fine-tune stopped at 15 px (measured)
+DEMO_TILT_UP_DEG = 14.0
 
 
 @dataclass
@@ -104,6 +109,7 @@ def run_demo(
             size=size,
             compressed=True,
             occluder=False,
+            tilt_up_deg=DEMO_TILT_UP_DEG,
         )
         ctx["synth"] = r
         return {"bag": pathlib.Path(r.bag), "ground truth": pathlib.Path(r.sidecar)}, [
