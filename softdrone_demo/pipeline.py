@@ -35,11 +35,12 @@ MODEL_MIN_DETECTION_RATE = 0.9  # ... and at this detection rate on the demo's v
 FINE_TUNE_LR = 2e-4  # ours: a fifth of trt_pose's 1e-3, so a minute on 60 frames adapts rather than overwrites
 SHIPPED_STDEV = 0.1  # the cmap sigma and loss weight the shipped model was trained with (scripts/build_models.sh)
 SHIPPED_PEAK_WEIGHT = 10.0
-# the sweep's camera turned up from the scene centre, so the target sits at ~0.72 H (fy tan(14 deg) = 0.22 H
-# below the centre at the D455's 58 deg vertical field of view): where the shipped detector, which sees the
-# bottom half of the frame like the flight, looks for it. Centred (0 deg), the target straddled the crop's edge:
-# the shipped model scored 185 px on the demo's val frames and the minute's fine-tune stopped at 15 px (measured)
-DEMO_TILT_UP_DEG = 14.0
+# the sweep's camera turned up from the scene centre (annotate.synth.sweep_poses). 0: centred, the target
+# straddles the bottom-half crop's edge (the shipped model scores ~185 px on the demo's val frames and the minute's
+# fine-tune stops at ~15 px, so the demo flies oracle keypoints). 14 deg puts it at ~0.72 H: 13.6 -> 6.2 px and
+# the demo flies the detector, but one keypoint's 3-D position from the three labelled frames then goes wrong
+# (annotation p95 2.7 -> 8.7 px against the truth, measured; not yet understood), so it stays 0
+DEMO_TILT_UP_DEG = 0.0
 
 
 @dataclass

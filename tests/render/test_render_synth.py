@@ -9,6 +9,8 @@ from annotate.synth import labels_from_sidecar, load_sidecar, run_synth, sweep_p
 from softdrone_core import bag_read
 from softdrone_core.coco import load_coco_keypoints
 from softdrone_core.errors import AnnotateInputError
+from softdrone_core.objects import load_object
+from softdrone_core.symmetry import applied_turn, relabel
 from tests.render.render_checks import board_plane_depth_residuals, reprojection_errors, within_noise_model
 
 
@@ -81,10 +83,14 @@ def test_coco_export_holds_the_ground_truth(tmp_path):
     assert train.keypoint_names == doc["keypoint_names"]
     s = train.samples[0]
     fr = doc["frames"][s.image["frame_index"]]
-    for k, (uv, v) in enumerate(zip(fr["keypoints_uv_px"], fr["visibility"])):
-        assert s.visibility[k] == v
-        if v > 0:
-            assert np.allclose(s.uv_px[k], uv, atol=1e-3)
+    # the med-kit is symmetric: the COCO labels are the truth relabelled for the canonical pose
+    obj = load_object("medkit")
+    uv_true = np.array([[np.nan, np.nan] if uv is None else uv for uv in fr["keypoints_uv_px"]], float)
+    uv_c, vis_c = relabel(obj, applied_turn(obj, s.annotation), uv_true, np.array(fr["visibility"]))
+    for k in range(obj.num_keypoints):
+        assert s.visibility[k] == vis_c[k]
+        if vis_c[k] > 0:
+            assert np.allclose(s.uv_px[k], uv_c[k], atol=1e-3)
     assert s.depth_path.exists() and s.T_cam_object is not None
     assert json.loads((res.coco / "summary.json").read_text())["counts"] == {"train": 4, "val": 1}
 
