@@ -88,6 +88,7 @@ class SimProcess:
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
+            preexec_fn=_default_stop_signals,
         )
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -123,10 +124,31 @@ class SimProcess:
             try:
                 self.proc.wait(timeout=15)
             except subprocess.TimeoutExpired:
+                self.lines.append(f"[test harness: no exit 15 s after SIGINT; {_signal_state(self.proc.pid)}]\n")
                 self.proc.kill()
                 self.proc.wait()
         self._reader.join(timeout=5)
         return self.text()
+
+
+def _default_stop_signals() -> None:
+    """In the sim-vehicle child: SIGINT / SIGTERM unblocked and at their default action. A child inherits the
+    signal mask and ignored signals of the process that starts it; in a full xdist run the worker's state left
+    Ctrl+C without effect on the child (19 fault tests found no 'final state', while tests/px4 alone passed;
+    which earlier test changes it was not found)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _signal_state(pid: int) -> str:
+    try:
+        from pathlib import Path
+
+        status = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return "no /proc status"
+    return "; ".join(ln for ln in status if ln.startswith(("SigBlk", "SigIgn", "SigCgt", "State")))
 
 
 @pytest.fixture
