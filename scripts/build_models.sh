@@ -7,7 +7,7 @@
 # One ResNet-18 over all three objects' keypoints (channels "<object>/<keypoint>"): the flight picks the
 # flown object's channels by name. One 12 MB INT8 network instead of three (the issue's 25 MB budget).
 #
-#   make models                          # the shipped settings (about 2.6 h on 2 CPU cores)
+#   make models                          # the shipped settings (about 2.1 h on 2 CPU cores)
 #   MODELS_TINY=1 make models MODELS_OUT=/tmp/models   # smoke run: minutes, a useless model
 #
 # Settings (environment): OBJECTS, MODELS_OUT (default sample_data/models), MODELS_WORK (build/models),
