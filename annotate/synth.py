@@ -50,7 +50,7 @@ from softdrone_core.camera import PinholeCamera, load_camera
 from softdrone_core.coco import CocoDatasetWriter
 from softdrone_core.errors import AnnotateInputError
 from softdrone_core.io import atomic_output_dir, check_output, write_json
-from softdrone_core.objects import load_object
+from softdrone_core.objects import ObjectModel, load_object
 from softdrone_core.progress import track
 from softdrone_core.render import RenderedFrame, Renderer, look_at
 from softdrone_core.render_scene import scene_look_target, tabletop_scene
@@ -407,6 +407,16 @@ def load_sidecar(path: str | pathlib.Path) -> dict:
     """Read a ``softdrone.synth/1`` sidecar (``truth.json``) as a dict; a clear error for anything else
     (:func:`softdrone_core.sidecar.read_sidecar`, the one reader)."""
     return read_sidecar(path, AnnotateInputError).doc
+
+
+def frame_truth(obj: ObjectModel, frame: dict, annotation: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A sidecar frame's true keypoint pixels (K, 2; NaN where none) and visibility (K,), relabelled as the COCO
+    ``annotation`` of that frame labels them (a symmetric object's canonical pose, ``symmetry_yaw_deg``)."""
+    from softdrone_core.symmetry import applied_turn, relabel
+
+    uv = np.array([[np.nan, np.nan] if p is None else p for p in frame["keypoints_uv_px"]], dtype=float)
+    vis = np.asarray(frame["visibility"], dtype=int)
+    return relabel(obj, 0 if annotation is None else applied_turn(obj, annotation), uv, vis)
 
 
 def labels_from_sidecar(

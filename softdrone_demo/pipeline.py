@@ -329,9 +329,8 @@ def annotation_error_px(dataset: pathlib.Path, sidecar: pathlib.Path) -> dict | 
     """Exported keypoints against the rendered ground truth (the demo can check what a real bag cannot)."""
     import numpy as np
 
-    from annotate.synth import load_sidecar
+    from annotate.synth import frame_truth, load_sidecar
     from softdrone_core.objects import load_object
-    from softdrone_core.symmetry import applied_turn, relabel
 
     doc_truth = load_sidecar(sidecar)
     obj = load_object(doc_truth.get("object", DEMO_OBJECT))
@@ -348,9 +347,7 @@ def annotation_error_px(dataset: pathlib.Path, sidecar: pathlib.Path) -> dict | 
             if fr is None:
                 continue
             kp = np.array(ann["keypoints"], float).reshape(-1, 3)
-            # a symmetric object's labels follow its canonical pose: compare with the truth relabelled the same way
-            uv_t = np.array([[np.nan, np.nan] if p is None else p for p in fr["keypoints_uv_px"]], float)
-            uv_t, vis_t = relabel(obj, applied_turn(obj, ann), uv_t, np.asarray(fr["visibility"], int))
+            uv_t, vis_t = frame_truth(obj, fr, ann)  # relabelled as the annotation labels a symmetric object
             for (u, v, vis), uv_true, vis_true in zip(kp, uv_t, vis_t):
                 if vis == 2 and vis_true == 2 and np.isfinite(uv_true).all():
                     errs.append(float(np.hypot(u - uv_true[0], v - uv_true[1])))

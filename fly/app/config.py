@@ -155,8 +155,9 @@ class FlightConfig:
         return out
 
 
-def _model_crop(model: pathlib.Path | None) -> str | None:
-    """The crop rule of a model.json (None where it cannot be read: loading it for the flight reports why)."""
+def _model_file(model: pathlib.Path | None, name: str | None = None) -> dict | None:
+    """A model's ``model.json`` (``name`` None) or the JSON file ``name`` beside it, as a dict; None where there is
+    no model or the file cannot be read (loading the model for the flight reports why)."""
     import json
 
     from softdrone_core.errors import InputError
@@ -165,9 +166,17 @@ def _model_crop(model: pathlib.Path | None) -> str | None:
     if model is None:
         return None
     try:
-        return json.loads(resolve_metadata_path(model).read_text()).get("crop", "bottom_half")
-    except (InputError, OSError, ValueError, AttributeError):
+        meta = resolve_metadata_path(model)
+        doc = json.loads((meta if name is None else meta.parent / name).read_text())
+    except (InputError, OSError, ValueError):
         return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _model_crop(model: pathlib.Path | None) -> str | None:
+    """The crop rule of a model.json (None where it cannot be read)."""
+    meta = _model_file(model)
+    return None if meta is None else meta.get("crop", "bottom_half")
 
 
 RADIUS_MEDIAN_PER_SIGMA = math.sqrt(2.0 * math.log(2.0))  # median |e| of a 2-D gaussian, in per-axis sigmas
@@ -176,17 +185,10 @@ RADIUS_MEDIAN_PER_SIGMA = math.sqrt(2.0 * math.log(2.0))  # median |e| of a 2-D 
 def model_keypoint_sigma_px(model: pathlib.Path | None) -> float | None:
     """Per-axis 1-sigma keypoint error (px at 912 width) of a model from its stated held-out median error
     (``eval.json`` beside ``model.json``, as ``make models`` ships it), or None when it states none."""
-    import json
-
-    from softdrone_core.errors import InputError
-    from softdrone_core.keypoint_model import resolve_metadata_path
-
-    if model is None:
-        return None
+    ev = _model_file(model, "eval.json")
     try:
-        ev = json.loads((resolve_metadata_path(model).parent / "eval.json").read_text())
-        med = float(ev["median_error_px"])
-    except (InputError, OSError, ValueError, KeyError, TypeError):
+        med = float(ev["median_error_px"])  # type: ignore[index]
+    except (KeyError, TypeError, ValueError):
         return None
     return med / RADIUS_MEDIAN_PER_SIGMA if math.isfinite(med) and med > 0 else None
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from annotate.pipeline import run_annotate
-from annotate.synth import labels_from_sidecar, run_synth
+from annotate.synth import frame_truth, labels_from_sidecar, run_synth
 from softdrone_core.objects import load_object
 from softdrone_core.transforms import SE3
-from tests.annotate.annotate_scene import canonical_mask, canonical_truth
+from tests.annotate.annotate_scene import canonical_mask
 
 OBJ = load_object("medkit")
 
@@ -38,11 +38,10 @@ def test_three_labelled_frames_give_accurate_keypoints_board_poses_and_occlusion
             n_images += 1
             fr = truth["frames"][im["frame_index"]]
             k = np.array(ann["keypoints"], float).reshape(-1, 3)
-            uv_true = np.array([[np.nan, np.nan] if uv is None else uv for uv in fr["keypoints_uv_px"]], float)
+            uv_true, _ = frame_truth(OBJ, fr, ann)  # a symmetric object's labels follow the canonical pose
             scene_hidden = np.array(
                 [v == 1 and o == "scene" for v, o in zip(fr["visibility"], fr["occluder"], strict=True)]
             )
-            uv_true = canonical_truth(OBJ, ann, uv_true)  # a symmetric object's labels follow the canonical pose
             scene_hidden = canonical_mask(OBJ, ann, scene_hidden)
             for j, uv in enumerate(uv_true):
                 if k[j, 2] > 0 and np.isfinite(uv).all():

@@ -5,12 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from annotate.synth import labels_from_sidecar, load_sidecar, run_synth, sweep_poses
+from annotate.synth import frame_truth, labels_from_sidecar, load_sidecar, run_synth, sweep_poses
 from softdrone_core import bag_read
 from softdrone_core.coco import load_coco_keypoints
 from softdrone_core.errors import AnnotateInputError
 from softdrone_core.objects import load_object
-from softdrone_core.symmetry import applied_turn, relabel
 from tests.render.render_checks import board_plane_depth_residuals, reprojection_errors, within_noise_model
 
 
@@ -85,8 +84,7 @@ def test_coco_export_holds_the_ground_truth(tmp_path):
     fr = doc["frames"][s.image["frame_index"]]
     # the med-kit is symmetric: the COCO labels are the truth relabelled for the canonical pose
     obj = load_object("medkit")
-    uv_true = np.array([[np.nan, np.nan] if uv is None else uv for uv in fr["keypoints_uv_px"]], float)
-    uv_c, vis_c = relabel(obj, applied_turn(obj, s.annotation), uv_true, np.array(fr["visibility"]))
+    uv_c, vis_c = frame_truth(obj, fr, s.annotation)
     for k in range(obj.num_keypoints):
         assert s.visibility[k] == vis_c[k]
         if vis_c[k] > 0:
