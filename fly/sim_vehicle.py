@@ -219,7 +219,8 @@ class SimCamera:
 
     ``renderer`` (a :class:`softdrone_core.render.Renderer` of the flight scene)
     draws colour + depth; without it, frames carry only the true ``T_cam_object``
-    (for the oracle keypoint source). ``target_pose(t)`` is the object's true pose.
+    (for the oracle keypoint source). ``target_pose(t)`` is the object's true pose. ``rows`` = (v0, v1): the
+    image rows the perception reads (a bottom-half detector): only those are rendered.
     """
 
     def __init__(
@@ -232,9 +233,11 @@ class SimCamera:
         renderer=None,
         rng: np.random.Generator | None = None,
         faults: SimFaults | None = None,
+        rows: tuple[int, int] | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.camera = camera
+        self.rows = rows
         self.T_body_camera = T_body_camera
         self.target_pose = target_pose
         self.period = 1.0 / rate_hz
@@ -262,7 +265,7 @@ class SimCamera:
         self.frames += 1
         if self.renderer is None:
             return CameraFrame(t_s, self.camera, truth=T_cam_obj)
-        fr = self.renderer.render(self.camera, T_world_cam, self.rng, T_world_object=T_world_obj)
+        fr = self.renderer.render(self.camera, T_world_cam, self.rng, T_world_object=T_world_obj, rows=self.rows)
         return CameraFrame(t_s, self.camera, rgb=fr.rgb, depth_m=fr.depth_m, truth=T_cam_obj)
 
 

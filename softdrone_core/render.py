@@ -380,6 +380,7 @@ class Renderer:
         blur_from: SE3 | None = None,
         blur_samples: int = 5,
         noise_gain: float = 1.0,
+        rows: tuple[int, int] | None = None,
     ) -> RenderedFrame:
         """Render one frame from ``T_world_cam`` (optical frame in the world).
 
@@ -390,6 +391,9 @@ class Renderer:
         open; the colour image averages ``blur_samples`` poses from there to
         ``T_world_cam`` (motion blur); depth and ground truth are at ``T_world_cam``.
         ``noise_gain`` scales the colour sensor noise (domain randomisation: darker or cheaper sensors).
+        ``rows`` = (v0, v1): trace only image rows v0 <= v < v1 (a consumer that reads a band, such as a
+        bottom-half detector); the other rows are black, with no depth and no labels. The frame keeps the full
+        size and the ground truth is for the full image.
         """
         rng = rng if rng is not None else np.random.default_rng(0)
         light = lighting or self.scene.lighting
@@ -397,28 +401,41 @@ class Renderer:
         for name, T in (("T_world_cam", T_world_cam), ("T_world_object", T_wo), ("blur_from", blur_from)):
             if T is not None and not (np.all(np.isfinite(T.R)) and np.all(np.isfinite(T.t))):
                 raise ValueError(f"render: {name} is not finite ({T.t})")
-        rgb_lin, z, labels = self._shade(camera, T_world_cam, T_wo, light)
+        H, W = camera.height, camera.width
+        v0, v1 = (0, H) if rows is None else (max(0, int(rows[0])), min(H, int(rows[1])))
+        if v1 <= v0:
+            raise ValueError(f"render: rows {rows} hold no row of the {W}x{H} image")
+        band = camera.crop(0, v0, W, v1 - v0) if (v0, v1) != (0, H) else camera  # exact: shifts cy only
+        rgb_lin, z, labels = self._shade(band, T_world_cam, T_wo, light)
         if blur_from is not None and blur_samples > 1:
             acc = rgb_lin.copy()
             for s in np.linspace(0.0, 1.0, blur_samples)[:-1]:
-                acc += self._shade(camera, interpolate(blur_from, T_world_cam, float(s)), T_wo, light)[0]
+                acc += self._shade(band, interpolate(blur_from, T_world_cam, float(s)), T_wo, light)[0]
             rgb_lin = acc / blur_samples
-        H, W = camera.height, camera.width
-        img = rgb_lin.reshape(H, W, 3)
-        img = img * _vignette(camera, light.vignetting)[..., None]
+        img = rgb_lin.reshape(v1 - v0, W, 3)
+        img = img * _vignette(camera, light.vignetting)[v0:v1, :, None]
         if noise:
             # sensor noise: shot (~sqrt of signal) + read noise, in [0, 1] display units
             sigma = (0.004 + 0.012 * np.sqrt(np.clip(img, 0, 1))) * np.float32(noise_gain)
             img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
-        rgb = np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
-        depth_true = z.reshape(H, W)
-        depth_mm = depth_to_mm(depth_true, camera, self.scene.depth_noise if noise else None, rng)
+        rgb_band = np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        depth_band = z.reshape(v1 - v0, W)
+        depth_mm_band = depth_to_mm(depth_band, band, self.scene.depth_noise if noise else None, rng)
+        if band is camera:
+            rgb, depth_true, depth_mm, lab = rgb_band, depth_band, depth_mm_band, labels.reshape(H, W)
+        else:
+            rgb = np.zeros((H, W, 3), np.uint8)
+            depth_true = np.full((H, W), np.nan, np.float32)
+            depth_mm = np.zeros((H, W), depth_mm_band.dtype)
+            lab = np.zeros((H, W), labels.dtype)
+            rgb[v0:v1], depth_true[v0:v1], depth_mm[v0:v1] = rgb_band, depth_band, depth_mm_band
+            lab[v0:v1] = labels.reshape(v1 - v0, W)
         uv, vis, occ, p_cam = self.keypoints(camera, T_world_cam, T_wo)
         return RenderedFrame(
             rgb,
             depth_mm,
             depth_true,
-            labels.reshape(H, W),
+            lab,
             camera,
             T_world_cam,
             T_wo if self.scene.obj is not None else None,

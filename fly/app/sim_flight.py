@@ -136,6 +136,17 @@ def _tracker(cfg: FlightConfig, obj, T_body_camera: SE3, rng: np.random.Generato
     return tracker, scored
 
 
+def _rows_read(source, cam, depth_window_px: int) -> tuple[int, int] | None:
+    """The rows a rendered camera must trace for ``source``: a bottom-half detector reads only its crop (half
+    the ray casting), widened by the depth window read around a keypoint on the crop's edge; None: all rows."""
+    from ..perception.keypoint_sources import ModelSource
+
+    if not isinstance(source, ModelSource):
+        return None  # oracle keypoints can fall anywhere in the image
+    v0, v1 = source.rows_read(cam.width, cam.height)
+    return max(0, v0 - depth_window_px - 1), v1
+
+
 def _airborne_after(world: SimWorld, t_closed: float | None, t_land: float | None) -> bool:
     if world.body.crashed:
         return False
@@ -214,6 +225,7 @@ def fly_simulated(
             raise FlightInputError(f"drone.yaml: camera mount '{cfg.camera.mount}' has no intrinsics")
         cam = mount.camera.resize(*cfg.camera.render_size) if renderer is not None else mount.camera
         rate = cfg.camera.rendered_rate_hz if renderer is not None else cfg.camera.rate_hz
+        tracker, scored = _tracker(cfg, obj, mount.T_body_camera, r_perc)
         camera = CAMERAS.create(
             "sim",
             vehicle=vehicle,
@@ -224,8 +236,8 @@ def fly_simulated(
             renderer=renderer,
             rng=r_cam,
             faults=faults,
+            rows=_rows_read(scored.source, cam, cfg.perception.depth_window_px) if renderer is not None else None,
         )
-        tracker, scored = _tracker(cfg, obj, mount.T_body_camera, r_perc)
     else:
         scored = None
         tracker = TRACKERS.create("mocap", target_pose=gripper.object_pose, target_state=target.state, rng=r_mocap)

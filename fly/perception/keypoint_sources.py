@@ -204,6 +204,11 @@ class ModelSource:
             raise FlightInputError(f"keypoint model {self.config.path}: {exc}") from None
         self._checked = (int(width), int(height))
 
+    def rows_read(self, width: int, height: int) -> tuple[int, int]:
+        """The image rows (v0, v1) of a ``width`` x ``height`` frame that the network sees (its crop)."""
+        _, y, _, h = self.model.meta.pixel_map_for(int(width), int(height)).crop_xywh
+        return int(y), int(y + h)
+
     def detect(self, frame: CameraFrame, T_world_camera: SE3 | None = None) -> Keypoints:
         if frame.rgb is None:
             raise FlightInputError("the model keypoint source needs a colour image (CameraFrame.rgb is None)")

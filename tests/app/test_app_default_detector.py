@@ -127,3 +127,19 @@ def test_a_model_flight_widens_the_registration_bounds_by_the_models_stated_pixe
     )
     p = load_flight_config(sets={"perception.keypoint_sigma_px_at_912": 2.0}, object="medkit", mode="vision")
     assert p.perception.keypoint_sigma_px_at_912 == 2.0
+
+
+def test_a_rendered_model_flight_traces_only_the_rows_its_bottom_half_detector_reads(shipped_models):
+    """Ray casting is most of a rendered flight's time: with a bottom-half detector the camera traces the crop
+    (and the depth window above it); oracle keypoints can fall anywhere, so they get the whole image."""
+    from fly.app.sim_flight import _rows_read
+    from fly.perception.keypoint_sources import create_source
+    from softdrone_core.camera import load_camera
+
+    medkit = load_object("medkit")
+    cam = load_camera("d455_color").resize(424, 240)
+    model = [p for p in shipped_models if "medkit" in p.parent.name][0]
+    source = create_source("model", medkit, path=model)
+    assert source.rows_read(424, 240) == (120, 240)
+    assert _rows_read(source, cam, depth_window_px=2) == (117, 240)
+    assert _rows_read(create_source("oracle", medkit), cam, depth_window_px=2) is None

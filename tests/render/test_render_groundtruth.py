@@ -212,3 +212,20 @@ def test_lamp_lights_the_table_unevenly(small_camera):
     left = gain[table][u < np.percentile(u, 25)].mean()
     right = gain[table][u > np.percentile(u, 75)].mean()
     assert left > 2 * right > 0  # the lamp hangs over the left end of the table
+
+
+def test_a_row_band_render_equals_the_full_render_in_its_rows_and_is_empty_elsewhere(tabletop, small_camera):
+    scene, r = tabletop
+    T_wc = look_at(scene_look_target(scene) + [0.0, -0.7, 0.6], scene_look_target(scene))
+    full = r.render(small_camera, T_wc, noise=False)
+    v0, v1 = 85, 180  # a bottom-half detector's crop, widened by a depth window
+    band = r.render(small_camera, T_wc, noise=False, rows=(v0, v1))
+    assert band.rgb.shape == full.rgb.shape and band.depth_mm.shape == full.depth_mm.shape
+    np.testing.assert_array_equal(band.depth_mm[v0:v1], full.depth_mm[v0:v1])
+    np.testing.assert_array_equal(band.labels[v0:v1], full.labels[v0:v1])
+    assert np.abs(band.rgb[v0:v1].astype(int) - full.rgb[v0:v1]).max() <= 1  # the board's filter width at the band edge
+    assert (full.depth_mm[:v0] > 0).any() and not (band.depth_mm[:v0] > 0).any()
+    assert not band.rgb[:v0].any() and np.isnan(band.depth_true_m[:v0]).all()
+    np.testing.assert_array_equal(band.keypoints_uv_px, full.keypoints_uv_px)  # truth is for the whole image
+    with pytest.raises(ValueError, match="no row"):
+        r.render(small_camera, T_wc, rows=(200, 300))
