@@ -1,6 +1,7 @@
 """Calibrate the simulator's free error parameters to the paper's error magnitudes; write sample_data/sim.yaml.
 
-Run: .venv/bin/python benchmarks/calibrate_sim.py [--seeds 24] [--out sample_data/sim.yaml] [--overwrite]
+Run: .venv/bin/python benchmarks/calibrate_sim.py [--seeds 24] [--detector-flights DIR] [--out sample_data/sim.yaml]
+     [--overwrite]
 
 Only a few parameters are free, and each is fitted only to an error *magnitude* the paper
 reports (issue 14 quoting Fig. 4C-G and Tables S1-S3), never to a success count:
@@ -11,6 +12,13 @@ reports (issue 14 quoting Fig. 4C-G and Tables S1-S3), never to a success count:
 | ``estimate.vio_bias_sigma_per_speed`` (sigma_v)  | VIO drift up to the grasp ~7 cm at 3 m/s           |
 | ``wind.gust_sigma_m_s`` (horizontal; vertical /2)| position tracking error before the grasp ~5 cm     |
 | ``detector.keypoint_bias_px``                    | target yaw error at the trajectory start ~6 deg    |
+|   (only without ``--detector-flights``)          |                                                    |
+
+With ``--detector-flights DIR`` (vision flights on the shipped detector, e.g. ``fly campaign --mode vision
+--keypoints model``) the oracle's error model is instead *measured*: ``fly.sim.detector.fit_detector_errors``
+fits its white noise, persistent offset, outliers and dropouts to the detector's in-flight keypoint errors
+(issue 14: "for oracle keypoints, the noise model is fitted to the detector's measured errors"), and the target
+pose magnitudes become checks, like the others not fitted.
 
 Everything else is fixed from a named source or marked "ours" in the file's comments. Each
 magnitude is measured by a surrogate that isolates its error source, with common random
@@ -313,10 +321,68 @@ def _fmt(x: float) -> str:
     return f"{mantissa}.0e{exp}" if e and "." not in mantissa else s
 
 
+def detector_flight_errors(folder: pathlib.Path) -> list[dict]:
+    """The ``keypoint_error`` blocks of the flights on the learned detector under ``folder`` (any depth)."""
+    import yaml
+
+    blocks = []
+    for f in sorted(folder.rglob("flight.yaml")):
+        md = yaml.safe_load(f.read_text())
+        if md.get("keypoints") == "model" and isinstance(md.get("keypoint_error"), dict):
+            blocks.append(md["keypoint_error"])
+    return blocks
+
+
+def with_detector_fit(sim: SimConfig, fit: dict) -> SimConfig:
+    keys = ("pixel_sigma_px", "keypoint_bias_px", "outlier_prob", "dropout_prob")
+    return replace(sim, detector=replace(sim.detector, **{k: float(_fmt(fit[k])) for k in keys}))
+
+
+def _detector_yaml(d, fitted: dict, measured: dict) -> str:
+    t = measured["target"]
+    checks = (
+        f"target yaw at the trajectory start {_fmt(t['yaw_rms_deg'])} deg RMS (paper ~6 deg); position max "
+        f"{_fmt(t['position_max_m'] * 100)} cm (paper up to 5 cm), tilt median {_fmt(t['tilt_median_deg'])} / max "
+        f"{_fmt(t['tilt_max_deg'])} deg (paper < 10 deg)"
+    )
+    fit = fitted.get("detector")
+    if fit is None:
+        return f"""detector:                               # oracle keypoints stand in for the detector; without detector flights
+  pixel_sigma_px: {d.pixel_sigma_px}               # the error model is fitted to the paper's target-pose errors (not to keypoint errors)
+  keypoint_bias_px: {_fmt(d.keypoint_bias_px)}            # FITTED: {checks}
+  depth_sigma_m: {d.depth_sigma_m}
+  depth_scale_sigma: {d.depth_scale_sigma}           # ours, within the D455 datasheet's < 2 % depth RMS error at 4 m
+"""
+    src = f"{fit['flights']} flights, {fit['keypoint_tracks']} keypoint tracks, {fit['detections']} detections"
+    return f"""detector:                               # oracle keypoints stand in for the shipped detector: MEASURED on its in-flight
+                                        # keypoint errors ({fitted["detector_flights"]}: {src}; fly.sim.detector.fit_detector_errors)
+  pixel_sigma_px: {_fmt(d.pixel_sigma_px)}               # MEASURED: white scatter per axis (px at 1280 width)
+  keypoint_bias_px: {_fmt(d.keypoint_bias_px)}            # MEASURED: per-flight persistent offset per axis; checks, not fitted: {checks}
+  outlier_prob: {_fmt(d.outlier_prob)}                # MEASURED: detections > 30 px off at the 912 width, as uniform-disc outliers
+  dropout_prob: {_fmt(d.dropout_prob)}                # MEASURED: keypoints in the detector's crop it did not report
+  depth_sigma_m: {d.depth_sigma_m}
+  depth_scale_sigma: {d.depth_scale_sigma}           # ours, within the D455 datasheet's < 2 % depth RMS error at 4 m
+"""
+
+
 def render_yaml(sim: SimConfig, fitted: dict, measured: dict, seeds: int) -> str:
     """The documented sim.yaml: every number with its source."""
     v, e, w, d, c = sim.vehicle, sim.estimate, sim.wind, sim.detector, sim.controller
     today = datetime.date.today().isoformat()
+    kp_fitted = "" if fitted.get("kp") is None else f", keypoint_bias_px: {_fmt(fitted['kp'])}"
+    paper_yaw = "" if fitted.get("kp") is None else ", target_yaw_deg: 6.0"
+    detector_block = _detector_yaml(d, fitted, measured)
+    det_prov = ""
+    if fitted.get("detector") is not None:
+        f = fitted["detector"]
+        det_prov = (
+            f"  detector_measured: {{source: '{fitted['detector_flights']}', flights: {f['flights']}, "
+            f"keypoint_tracks: {f['keypoint_tracks']}, detections: {f['detections']}, "
+            + ", ".join(
+                f"{k}: {_fmt(f[k])}" for k in ("pixel_sigma_px", "keypoint_bias_px", "outlier_prob", "dropout_prob")
+            )
+            + "}\n"
+        )
     return f"""# Calibrated simulator config: the default of every simulated flight (fly sim, fly campaign),
 # loaded by fly.sim.config.load_default_sim_config; a flight's --config `sim:` section is merged over it,
 # and the resolved config is recorded in every flight's flight.yaml.
@@ -354,17 +420,12 @@ estimate:
 wind:                                   # first-order Gauss-Markov gusts (Dryden longitudinal spectrum, MIL-F-8785C)
   gust_sigma_m_s: [{_fmt(w.gust_sigma_m_s[0])}, {_fmt(w.gust_sigma_m_s[1])}, {_fmt(w.gust_sigma_m_s[2])}]   # FITTED (horizontal; vertical x{GUST_VERTICAL_RATIO}, MIL-F-8785C low altitude): tracking {_fmt(measured["tracking"]["position_rms_m"] * 100)} cm, {_fmt(measured["tracking"]["velocity_rms_m_s"])} m/s (paper ~5 cm, ~0.05 m/s)
   gust_time_constant_s: {w.gust_time_constant_s}          # ours: indoor recirculation / outdoor gusts, L / V of a few m at ~1 m/s
-detector:                               # oracle keypoints stand in for the detector; no shipped detector is measured yet,
-  pixel_sigma_px: {d.pixel_sigma_px}               # so the error model is fitted to the paper's target-pose errors (not to keypoint errors)
-  keypoint_bias_px: {_fmt(d.keypoint_bias_px)}            # FITTED: target yaw at the trajectory start {_fmt(measured["target"]["yaw_rms_deg"])} deg RMS (paper ~6 deg); position max {_fmt(measured["target"]["position_max_m"] * 100)} cm (paper up to 5 cm), tilt median {_fmt(measured["target"]["tilt_median_deg"])} / max {_fmt(measured["target"]["tilt_max_deg"])} deg (paper < 10 deg)
-  depth_sigma_m: {d.depth_sigma_m}
-  depth_scale_sigma: {d.depth_scale_sigma}           # ours, within the D455 datasheet's < 2 % depth RMS error at 4 m
-calibration:                            # provenance (recorded in every flight.yaml; no effect on the simulation)
+{detector_block}calibration:                            # provenance (recorded in every flight.yaml; no effect on the simulation)
   script: benchmarks/calibrate_sim.py
   date: '{today}'
   seeds: {seeds}
-  fitted: {{vio_bias_sigma_m_s: {_fmt(fitted["vio"][0])}, vio_bias_sigma_per_speed: {_fmt(fitted["vio"][1])}, gust_sigma_m_s: {_fmt(fitted["gust"])}, keypoint_bias_px: {_fmt(fitted["kp"])}}}
-  paper: {{vio_drift_0_5_m_s_m: 0.02, vio_drift_3_m_s_m: 0.07, tracking_position_m: 0.05, target_yaw_deg: 6.0}}
+  fitted: {{vio_bias_sigma_m_s: {_fmt(fitted["vio"][0])}, vio_bias_sigma_per_speed: {_fmt(fitted["vio"][1])}, gust_sigma_m_s: {_fmt(fitted["gust"])}{kp_fitted}}}
+{det_prov}  paper: {{vio_drift_0_5_m_s_m: 0.02, vio_drift_3_m_s_m: 0.07, tracking_position_m: 0.05{paper_yaw}}}
   surrogate: {{vio_drift_0_5_m_s_m: {_fmt(measured["vio"][0.5])}, vio_drift_3_m_s_m: {_fmt(measured["vio"][3.0])}, vio_drift_aligned_0_5_m_s_m: {_fmt(measured["vio_aligned"][0.5])}, vio_drift_aligned_3_m_s_m: {_fmt(measured["vio_aligned"][3.0])}, tracking_position_m: {_fmt(measured["tracking"]["position_rms_m"])}, tracking_velocity_m_s: {_fmt(measured["tracking"]["velocity_rms_m_s"])}, target_yaw_deg: {_fmt(measured["target"]["yaw_rms_deg"])}, target_position_max_m: {_fmt(measured["target"]["position_max_m"])}, target_tilt_median_deg: {_fmt(measured["target"]["tilt_median_deg"])}, target_tilt_max_deg: {_fmt(measured["target"]["tilt_max_deg"])}}}
 """
 
@@ -387,12 +448,28 @@ def main(argv=None) -> int:
         help="seeds per speed of the VIO surrogate (tracking and "
         "target pose use a quarter, at least 2, per speed and object)",
     )
+    ap.add_argument(
+        "--detector-flights",
+        type=pathlib.Path,
+        help="vision flights on the shipped detector (a campaign folder): the oracle's error model is measured on "
+        "their keypoint errors instead of fitted to the paper's target yaw",
+    )
     ap.add_argument("--out", type=pathlib.Path, default=ROOT / "sample_data" / "sim.yaml")
     ap.add_argument("--overwrite", action="store_true")
     a = ap.parse_args(argv)
     if a.out.exists() and not a.overwrite:
         print(f"error: {a.out} exists (use --overwrite)", file=sys.stderr)
         return 2
+    det_fit = None
+    if a.detector_flights is not None:
+        from fly.sim.detector import fit_detector_errors
+
+        try:
+            det_fit = fit_detector_errors(detector_flight_errors(a.detector_flights))
+        except ValueError as exc:
+            print(f"error: {a.detector_flights}: {exc}", file=sys.stderr)
+            return 2
+        print(f"detector (measured): {det_fit}", flush=True)
     sim = fixed_base()
     vio_seeds, few = range(a.seeds), range(max(2, a.seeds // 4))
     s0, sv = fit_vio(sim, PAPER["vio_drift_at_grasp_m"], vio_seeds)
@@ -401,16 +478,21 @@ def main(argv=None) -> int:
     g = fit_gust(sim, PAPER["tracking_position_rms_m"], few)
     sim = with_gust(sim, g)
     print(f"gusts: sigma {g:.4g} m/s", flush=True)
-    kp = fit_keypoint_bias(sim, PAPER["target_yaw_rms_deg"], few)
-    sim = with_keypoint_bias(sim, kp)
-    print(f"detector: persistent keypoint error {kp:.4g} px", flush=True)
+    kp = None
+    if det_fit is not None:
+        sim = with_detector_fit(sim, det_fit)
+    else:
+        kp = fit_keypoint_bias(sim, PAPER["target_yaw_rms_deg"], few)
+        sim = with_keypoint_bias(sim, kp)
+        print(f"detector: persistent keypoint error {kp:.4g} px", flush=True)
     measured = {
         "vio": vio_drift_magnitudes(sim.estimate, (0.5, 3.0), vio_seeds),
         "vio_aligned": vio_drift_magnitudes(sim.estimate, (0.5, 3.0), vio_seeds, metric="aligned"),
         "tracking": tracking_magnitudes(sim, seeds=few),
         "target": target_pose_magnitudes(sim, seeds=few),
     }
-    text = render_yaml(sim, {"vio": (s0, sv), "gust": g, "kp": kp}, measured, a.seeds)
+    fitted = {"vio": (s0, sv), "gust": g, "kp": kp, "detector": det_fit, "detector_flights": a.detector_flights}
+    text = render_yaml(sim, fitted, measured, a.seeds)
     from softdrone_core.io import atomic_write_text
 
     atomic_write_text(a.out, text)

@@ -2,8 +2,10 @@
 
 Run: .venv/bin/python benchmarks/sim_vs_paper.py --trials 10 --jobs 2 --out out/sim_vs_paper
      (add a block of trials with --seed 10, 20, ...; every block under --out is tabulated)
+     .venv/bin/python benchmarks/sim_vs_paper.py --sources model,oracle,mocap --trials 10 --out out/side_by_side
+     (issue 13's side-by-side: vision on the shipped detector vs vision on oracle keypoints vs mocap)
 
-Flies (or resumes) one `fly campaign` per mode (vision, mocap) over the static med-kit, box and
+Flies (or resumes) one `fly campaign` per target-pose source (model, oracle, mocap) over the static med-kit, box and
 bottle at 0.5, 1.25, 2 and 3 m/s with the default, calibrated simulator (sample_data/sim.yaml),
 then prints Markdown tables for benchmarks/RESULTS.md:
 
@@ -70,13 +72,26 @@ def _speed_of(name: str) -> float:
     return float(re.search(r"_(\d+\.\d+)mps_", name).group(1))
 
 
-def fly(mode: str, trials: int, jobs: int, out: pathlib.Path, seed: int) -> pathlib.Path:
+# target-pose source -> (flight mode, keypoints, campaign folder prefix). "oracle" keeps the folder name of the
+# blocks flown before the learned detector became the vision default (they flew oracle keypoints).
+SOURCES = {
+    "model": ("vision", "model", "campaign_model"),  # the shipped detector on rendered frames (issue 13)
+    "oracle": ("vision", "oracle", "campaign_vision"),  # oracle keypoints + the calibrated detector errors
+    "mocap": ("mocap", "auto", "campaign_mocap"),
+}
+SOURCE_ALIASES = {"vision": "oracle"}
+PAPER_TARGET = "at most 5 cm translation, less than 10 deg rotation, yaw about 6 deg"  # paper, at the trajectory start
+
+
+def fly(source: str, trials: int, jobs: int, out: pathlib.Path, seed: int) -> pathlib.Path:
     from fly.app.campaign import run_campaign
 
-    folder = out / f"campaign_{mode}_s{seed}"  # a block of trials; several blocks (--seed 0, 10, ...) add up
+    mode, keypoints, prefix = SOURCES[source]
+    folder = out / f"{prefix}_s{seed}"  # a block of trials; several blocks (--seed 0, 10, ...) add up
     t0 = time.perf_counter()
-    run_campaign(OBJECTS, SPEEDS, trials=trials, mode=mode, jobs=jobs, out=folder, seed=seed)
-    print(f"# {mode}: campaign in {time.perf_counter() - t0:.0f} s -> {folder}", file=sys.stderr, flush=True)
+    res = run_campaign(OBJECTS, SPEEDS, trials=trials, mode=mode, keypoints=keypoints, jobs=jobs, out=folder, seed=seed)
+    wall = time.perf_counter() - t0
+    print(f"# {source}: campaign in {wall:.0f} s ({res.flown_now} flown now) -> {folder}", file=sys.stderr, flush=True)
     return folder
 
 
@@ -204,6 +219,10 @@ def magnitude_table(vision: list[dict], mocap: list[dict]) -> tuple[str, list[tu
         items.append(
             ("target yaw at the trajectory start (deg, RMS)", 6.0, float(np.sqrt(np.mean(np.square(yaw)))), len(yaw))
         )
+    return _ratio_table(items)
+
+
+def _ratio_table(items: list[tuple]) -> tuple[str, list[tuple]]:
     head = "| quantity | paper | simulated | ratio | within x2 | flights |\n|---|---|---|---|---|---|\n"
     lines, out = [], []
     for name, paper, m, n in items:
@@ -212,6 +231,28 @@ def magnitude_table(vision: list[dict], mocap: list[dict]) -> tuple[str, list[tu
         out.append((name, paper, m, ratio, ok))
         lines.append(f"| {name} | {paper:g} | {m:.3g} | {ratio:.2f} | {'yes' if ok else '**no**'} | {n} |")
     return head + "\n".join(lines) + "\n", out
+
+
+def target_pose_table(rows_by_source: dict[str, list[dict]]) -> str:
+    """Target pose error at the trajectory start per source (in the vehicle's estimate frame), beside the paper's
+    "at most 5 cm translation, less than 10 degrees rotation, yaw about 6 degrees"."""
+    head = (
+        "| source | flights that planned | position median (m) | 90th pct | max | within 5 cm | |yaw| median (deg) "
+        "| yaw RMS | under 10 deg |\n|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for source, rows in rows_by_source.items():
+        pos = np.array([r["target_pos_err_m"] for r in rows if "target_pos_err_m" in r])
+        yaw = np.abs([r["target_yaw_err_deg"] for r in rows if "target_yaw_err_deg" in r])
+        if not len(pos):
+            lines.append(f"| {source} | 0 | - | - | - | - | - | - | - |")
+            continue
+        lines.append(
+            f"| {source} | {len(pos)} | {np.median(pos):.3f} | {np.percentile(pos, 90):.3f} | {pos.max():.3f} | "
+            f"{np.mean(pos <= 0.05):.0%} | {np.median(yaw):.1f} | {np.sqrt(np.mean(yaw**2)):.1f} | "
+            f"{np.mean(yaw < 10):.0%} |"
+        )
+    return head + "\n".join(lines) + "\n"
 
 
 def reasons_table(rows: list[dict]) -> str:
@@ -231,44 +272,50 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--modes", default="vision,mocap")
+    ap.add_argument(
+        "--sources",
+        "--modes",
+        default="oracle,mocap",
+        help="comma-separated target-pose sources: model (the shipped detector), oracle (vision on oracle "
+        "keypoints; alias vision), mocap",
+    )
     ap.add_argument("--out", type=pathlib.Path, default=ROOT / "out" / "sim_vs_paper")
     ap.add_argument("--no-fly", action="store_true", help="only tabulate the blocks already flown under --out")
     a = ap.parse_args(argv)
-    modes = [m for m in a.modes.split(",") if m]
+    sources = [SOURCE_ALIASES.get(m, m) for m in a.sources.split(",") if m]
+    unknown = [m for m in sources if m not in SOURCES]
+    if unknown:
+        ap.error(f"unknown source(s) {', '.join(unknown)}; known: {', '.join(SOURCES)}")
     rows = {}
-    for mode in modes:
+    for source in sources:
         if not a.no_fly:
-            fly(mode, a.trials, a.jobs, a.out, a.seed)
-        rows[mode] = [r for folder in sorted(a.out.glob(f"campaign_{mode}_s*")) for r in collect(folder)]
-    n_cell = {m: collections.Counter((r["object"], r["speed"]) for r in rows[m]) for m in modes}
+            fly(source, a.trials, a.jobs, a.out, a.seed)
+        prefix = SOURCES[source][2]
+        rows[source] = [r for folder in sorted(a.out.glob(f"{prefix}_s*")) for r in collect(folder)]
+    n_cell = {m: collections.Counter((r["object"], r["speed"]) for r in rows[m]) for m in sources}
     sizes = sorted({n for c in n_cell.values() for n in c.values()})
     print(
         f"## Simulated campaigns vs the paper ({'/'.join(map(str, sizes))} trials per cell: every "
-        f"campaign_<mode>_s<seed> block under {a.out})\n"
+        f"<source>_s<seed> block under {a.out})\n"
     )
-    all_verdicts = []
-    for mode in modes:
-        txt, verdicts = success_table(rows[mode], mode)
-        all_verdicts += verdicts
-        print(f"### Success, {mode} mode (k/n [90 % Clopper-Pearson])\n\n{txt}")
-    inside = sum(v[-1] for v in all_verdicts)
-    print(
-        f"Paper cells inside the simulated 90 % interval: {inside} of {len(all_verdicts)}; outside: "
-        + (
-            ", ".join(
-                f"{m} {o} {v:g} m/s (paper {p}/10, sim {k}/{n})"
-                for m, o, v, k, n, lo, hi, p, ok in all_verdicts
-                if not ok
-            )
-            or "none"
+    for source in sources:
+        mode = SOURCES[source][0]
+        txt, verdicts = success_table(rows[source], mode)
+        inside = sum(v[-1] for v in verdicts)
+        missed = ", ".join(
+            f"{o} {v:g} m/s (paper {p}/10, sim {k}/{n})" for m, o, v, k, n, lo, hi, p, ok in verdicts if not ok
         )
-        + "\n"
-    )
-    txt, _ = magnitude_table(rows.get("vision", []), rows.get("mocap", []))
-    print(f"### Error magnitudes\n\n{txt}")
-    for mode in modes:
-        print(f"### Failures, {mode} mode\n\n{reasons_table(rows[mode])}")
+        print(
+            f"### Success, {source} ({mode} mode; k/n [90 % Clopper-Pearson])\n\n{txt}\n"
+            f"Paper cells inside the simulated 90 % interval: {inside} of {len(verdicts)}; outside: {missed or 'none'}\n"
+        )
+    print(f"### Target pose at the trajectory start (paper: {PAPER_TARGET})\n\n{target_pose_table(rows)}")
+    mocap = rows.get("mocap", [])
+    for source in [s for s in sources if SOURCES[s][0] == "vision"]:
+        txt, _ = magnitude_table(rows[source], mocap)
+        print(f"### Error magnitudes, vision on {source} keypoints\n\n{txt}")
+    for source in sources:
+        print(f"### Failures, {source}\n\n{reasons_table(rows[source])}")
     return 0
 
 

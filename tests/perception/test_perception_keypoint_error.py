@@ -63,3 +63,28 @@ def test_a_half_turned_labelling_of_a_symmetric_object_is_not_an_error():
         err, n = keypoint_errors_px(Keypoints(uv, np.ones(len(uv))), CameraFrame(0.0, cam, truth=T_cam_obj), obj)
         assert n > 0
         assert (np.median(err) < 1e-6) == expect_zero
+
+
+def test_a_source_that_reads_only_a_band_of_rows_is_scored_on_the_keypoints_in_it():
+    """A bottom-half detector cannot find a keypoint in the top half: it is not counted as missed there, and the
+    signed per-keypoint statistics (for the simulator's detector fit) keep the repeating shift."""
+
+    class _BottomHalf(_Shifted):
+        def rows_read(self, width, height):
+            return height // 2, height
+
+    obj = load_object("medkit")
+    cam = load_camera("d455_color").resize(456, 256)
+    T_cam_obj = SE3(np.eye(3), np.array([0.0, 0.0, 1.5]))  # centred: keypoints above and below the middle row
+    uv, _ = cam.project(T_cam_obj @ obj.keypoints_m)
+    lower = int(np.sum(uv[:, 1] >= 128 - 0.5))
+    assert 0 < lower < obj.num_keypoints
+    full, half = ScoredSource(_Shifted(obj), obj), ScoredSource(_BottomHalf(obj), obj)
+    for s in (full, half):
+        s.detect(CameraFrame(0.0, cam, truth=T_cam_obj))
+    assert full.meter.summary()["keypoints_in_view"] == obj.num_keypoints
+    assert half.meter.summary()["keypoints_in_view"] == lower
+    per = full.meter.summary()["per_keypoint_at_912"]
+    assert 0 not in per and len(per) == obj.num_keypoints - 1  # keypoint 0 is never detected
+    assert all(st["med_u"] == pytest.approx(6.0) and st["med_v"] == pytest.approx(8.0) for st in per.values())
+    assert all(st["r_med"] == pytest.approx(0.0, abs=1e-9) and st["outliers"] == 0 for st in per.values())

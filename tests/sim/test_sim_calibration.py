@@ -4,6 +4,7 @@ import importlib.util
 import pathlib
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -71,3 +72,35 @@ def test_fit_log_solves_a_known_power_law(cal):
         np.array([100.0, 100.0]),
     )
     np.testing.assert_allclose(x, [4.0, 0.35], rtol=1e-3)
+
+
+def test_the_oracle_error_model_fitted_to_detector_flights_recovers_the_errors_that_made_them():
+    """Flights "on a detector" whose errors are the oracle's own (white 2.5 px, persistent 6 px, 4 % outliers,
+    10 % dropouts at 1280 px), scored by the in-flight meter at a 424 px camera, give those parameters back."""
+    from fly.perception.keypoint_error import ScoredSource
+    from fly.perception.types import CameraFrame
+    from fly.sim.config import DetectorErrorConfig
+    from fly.sim.detector import fit_detector_errors, make_oracle_source
+    from softdrone_core.camera import load_camera
+    from softdrone_core.objects import load_object
+    from softdrone_core.transforms import SE3
+
+    truth = DetectorErrorConfig(pixel_sigma_px=2.5, keypoint_bias_px=6.0, outlier_prob=0.04, dropout_prob=0.1)
+    obj = load_object("medkit")
+    cam = load_camera("d455_color").resize(424, 240)
+    blocks = []
+    for flight in range(40):
+        rng = np.random.default_rng(flight)
+        scored = ScoredSource(make_oracle_source(obj, truth, rng), obj)
+        T_cam_obj = SE3.from_rotvec([0.3, 0.2, float(rng.uniform(-3, 3))], [0.0, 0.05, 1.6])
+        for k in range(40):
+            scored.detect(CameraFrame(k / 15, cam, truth=T_cam_obj))
+        blocks.append(scored.meter.summary())
+    fit = fit_detector_errors(blocks)
+    assert fit["flights"] == 40 and fit["keypoint_tracks"] > 300
+    assert fit["pixel_sigma_px"] == pytest.approx(2.5, rel=0.1)
+    assert fit["keypoint_bias_px"] == pytest.approx(6.0, rel=0.15)
+    assert fit["outlier_prob"] == pytest.approx(0.04, abs=0.015)
+    assert fit["dropout_prob"] == pytest.approx(0.1, abs=0.02)
+    with pytest.raises(ValueError, match="no flight"):
+        fit_detector_errors([{"median_px": 3.0}])
