@@ -89,7 +89,7 @@ def run_sim(
     :class:`fly.sim_vehicle.SimFaults`). ``paced``: keep to wall-clock time (default:
     lockstep, as fast as the CPU allows). ``target_speed``: of the linear walker
     (default 0.15 m/s; the paper also flew 0.3) or the turntable's tangential speed
-    (default 0.08 m/s). ``render_threads``: Open3D ray-casting threads (0: all cores;
+    (default 0.08 m/s). ``render_threads``: Open3D ray-casting and detector threads (0: all cores;
     parallel campaigns use 1 per flight).
     """
     from .sim_flight import fly_simulated

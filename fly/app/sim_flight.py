@@ -116,8 +116,9 @@ def _simple_renderer(obj, T_world_obj, surfaces, seed: int, threads: int = 0):
     )
 
 
-def _tracker(cfg: FlightConfig, obj, T_body_camera: SE3, rng: np.random.Generator):
-    """The perception tracker and its keypoint source, scored against the renderer's truth as it flies."""
+def _tracker(cfg: FlightConfig, obj, T_body_camera: SE3, rng: np.random.Generator, threads: int = 0):
+    """The perception tracker and its keypoint source, scored against the renderer's truth as it flies.
+    ``threads``: the network's intra-op threads (0: ONNX Runtime's default, all cores)."""
     from ..perception.keypoint_error import ScoredSource
     from ..perception.keypoint_sources import create_source
     from ..sim.detector import make_oracle_source
@@ -125,7 +126,12 @@ def _tracker(cfg: FlightConfig, obj, T_body_camera: SE3, rng: np.random.Generato
     det = cfg.perception.detector
     if cfg.flight.keypoints == "model":
         source = create_source(
-            "model", obj, path=cfg.flight.model, min_confidence=det.min_confidence, backend=det.backend
+            "model",
+            obj,
+            path=cfg.flight.model,
+            min_confidence=det.min_confidence,
+            backend=det.backend,
+            threads=threads or None,
         )
     else:
         source = make_oracle_source(obj, cfg.sim.detector, rng)  # oracle + the calibrated detector errors
@@ -160,7 +166,8 @@ def fly_simulated(
     cfg: FlightConfig, out: pathlib.Path, overwrite: bool = False, paced: bool = False, render_threads: int = 0
 ) -> MissionOutcome:
     """Fly the resolved ``cfg`` in the simulator and write the flight folder ``out``. ``paced``: keep to wall-clock
-    time (lockstep, as fast as possible, otherwise); ``render_threads``: Open3D ray-casting threads (0: all)."""
+    time (lockstep, as fast as possible, otherwise); ``render_threads``: Open3D ray-casting and detector threads
+    (0: all)."""
     wall0 = time.perf_counter()
     spec = cfg.flight
     obj = load_object(spec.object)
@@ -225,7 +232,8 @@ def fly_simulated(
             raise FlightInputError(f"drone.yaml: camera mount '{cfg.camera.mount}' has no intrinsics")
         cam = mount.camera.resize(*cfg.camera.render_size) if renderer is not None else mount.camera
         rate = cfg.camera.rendered_rate_hz if renderer is not None else cfg.camera.rate_hz
-        tracker, scored = _tracker(cfg, obj, mount.T_body_camera, r_perc)
+        # a campaign's parallel flights get one thread each for the network too (as for the ray casting)
+        tracker, scored = _tracker(cfg, obj, mount.T_body_camera, r_perc, threads=render_threads)
         camera = CAMERAS.create(
             "sim",
             vehicle=vehicle,

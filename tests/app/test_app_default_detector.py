@@ -143,3 +143,27 @@ def test_a_rendered_model_flight_traces_only_the_rows_its_bottom_half_detector_r
     assert source.rows_read(424, 240) == (120, 240)
     assert _rows_read(source, cam, depth_window_px=2) == (117, 240)
     assert _rows_read(create_source("oracle", medkit), cam, depth_window_px=2) is None
+
+
+def test_a_campaigns_parallel_flight_runs_the_network_on_its_one_thread(shipped_models, monkeypatch):
+    """With --jobs N each flight gets one core: the detector must not start a thread per core as well (it did:
+    two flights ran four busy threads on two cores)."""
+    import numpy as np
+
+    from fly.app.sim_flight import _tracker
+    from softdrone_core.keypoint_model import KeypointModel
+    from softdrone_core.transforms import SE3
+
+    seen = []
+    load = KeypointModel.load
+
+    def spy(path, backend="onnxruntime", threads=None):
+        seen.append(threads)
+        return load(path, backend=backend, threads=threads)
+
+    monkeypatch.setattr(KeypointModel, "load", staticmethod(spy))
+    cfg = load_flight_config(object="medkit", mode="vision")
+    assert cfg.flight.keypoints == "model"
+    for threads in (1, 0):
+        _tracker(cfg, load_object("medkit"), SE3.identity(), np.random.default_rng(0), threads=threads)
+    assert seen == [1, None]
