@@ -96,17 +96,37 @@ def plot_drift(curves: list[tuple[str, np.ndarray, np.ndarray]], path: pathlib.P
 
 
 def plot_success(rows: list[SuccessRow], path: pathlib.Path) -> pathlib.Path:
-    """Success rate per (object, speed, mode), as the paper's Fig. 4A."""
+    """Success rate per speed, one panel per object and one bar per mode side by side, as the paper's Fig. 4A."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(max(5.0, 0.6 * len(rows) + 2), 3.4))
-    labels = [f"{r.object}\n{r.speed_m_s:g} m/s\n{r.mode}" for r in rows]
-    x = np.arange(len(rows))
-    ax.bar(x, [100.0 * r.rate for r in rows])
-    for i, r in enumerate(rows):
-        ax.text(i, 100.0 * r.rate + 1, f"{r.successes}/{r.trials}", ha="center", fontsize=7)
-    ax.set_xticks(x, labels, fontsize=7)
-    ax.set_ylim(0, 110)
-    ax.set_ylabel("success (%)")
+    objects = list(dict.fromkeys(r.object for r in rows))
+    modes = list(dict.fromkeys(r.mode for r in rows))
+    fig, axs = plt.subplots(1, len(objects), figsize=(max(5.0, 3.6 * len(objects)), 3.4), squeeze=False)
+    width = 0.8 / len(modes)
+    for ax, obj in zip(axs[0], objects):
+        mine = [r for r in rows if r.object == obj]
+        speeds = sorted({r.speed_m_s for r in mine}, key=lambda v: (v != v, v))  # NaN (unknown speed) last
+        for j, mode in enumerate(modes):
+            for i, v in enumerate(speeds):
+                hit = [
+                    r for r in mine if r.mode == mode and (r.speed_m_s == v or (v != v and r.speed_m_s != r.speed_m_s))
+                ]
+                if not hit:
+                    continue
+                r = hit[0]
+                x = i + (j - (len(modes) - 1) / 2) * width
+                ax.bar(x, 100.0 * r.rate, width, color=f"C{j}", label=mode if i == 0 else None)
+                ax.text(x, 100.0 * r.rate + 1, f"{r.successes}/{r.trials}", ha="center", fontsize=6)
+        ax.set_xticks(range(len(speeds)), [f"{v:g} m/s" for v in speeds], fontsize=8)
+        ax.set_ylim(0, 115)
+        ax.set_title(obj, fontsize=9)
+        ax.set_ylabel("success (%)")
+    handles, labels = axs[0][0].get_legend_handles_labels()
+    for ax in axs[0][1:]:
+        h, lab = ax.get_legend_handles_labels()
+        handles += [x for x, n in zip(h, lab) if n not in labels]
+        labels += [n for n in lab if n not in labels]
+    fig.legend(handles, labels, loc="upper center", ncol=len(modes), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.86))
     return _save(fig, path)
 
 

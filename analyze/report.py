@@ -282,6 +282,19 @@ def _key_cells(r: dict) -> list[str]:
     return [r["object"], _speed_text(r["speed_m_s"]), r["mode"], str(r["n"] if "n" in r else r["trials"])]
 
 
+def success_by_mode(rows: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    """The success table pivoted to one row per (object, mode) and one column per speed, so that the modes (the
+    learned detector, oracle keypoints, mocap, ...) read side by side; None when there is one mode only."""
+    modes = list(dict.fromkeys(r["mode"] for r in rows))
+    if len(modes) < 2:
+        return None
+    speeds = sorted({r["speed_m_s"] for r in rows if r["speed_m_s"] == r["speed_m_s"]})  # NaN (unknown) left out
+    cells = {(r["object"], r["mode"], r["speed_m_s"]): f"{r['successes']}/{r['trials']}" for r in rows}
+    objects = list(dict.fromkeys(r["object"] for r in rows))
+    body = [[o, m] + [cells.get((o, m, v), "-") for v in speeds] for o in objects for m in modes]
+    return ["object", "mode"] + [f"{v:g} m/s" for v in speeds], [r for r in body if any(c != "-" for c in r[2:])]
+
+
 def markdown(summary: dict, plot_names: list[str]) -> str:
     t = summary["tables"]
     parts = [
@@ -312,6 +325,10 @@ def markdown(summary: dict, plot_names: list[str]) -> str:
             ],
         )
     )
+    pivot = success_by_mode(summary["success_table"])
+    if pivot is not None:
+        parts.append("\n\n### Side by side: success per object and mode (successes/trials)\n")
+        parts.append(_md_table(*pivot))
     head = ["object", "speed m/s", "mode", "n", "longitudinal", "lateral", "vertical"]
     parts.append("\n\n## VIO drift at grasp (evo SE(3) alignment)\n")
     parts.append(

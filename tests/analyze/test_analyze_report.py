@@ -426,3 +426,29 @@ def test_tracking_drift_and_bounds_of_a_px4_flight_use_its_own_ulog_beside_it(cl
     assert d.grasp_time_source == "event" and d.result.n_poses > 150
     code, out, _ = cli("analyze", "bounds", "--flight", tmp_path / "flight")
     assert code == 0 and "worst case" in out
+
+
+def test_the_success_table_reads_side_by_side_per_mode_and_the_plot_groups_the_modes(tmp_path):
+    """issue 13 item 6: `analyze report` over a model, an oracle and a mocap campaign shows the three side by side."""
+    from analyze.campaign import SuccessRow
+    from analyze.plots import plot_success
+    from analyze.report import success_by_mode
+
+    rows = [
+        {"object": "box", "speed_m_s": v, "mode": m, "successes": k, "trials": 10, "rate": k / 10}
+        for m, ks in (("mocap", (10, 4)), ("vision", (9, 1)), ("vision (model)", (5, 0)))
+        for v, k in zip((0.5, 3.0), ks)
+    ]
+    head, body = success_by_mode(rows)
+    assert head == ["object", "mode", "0.5 m/s", "3 m/s"]
+    assert body == [
+        ["box", "mocap", "10/10", "4/10"],
+        ["box", "vision", "9/10", "1/10"],
+        ["box", "vision (model)", "5/10", "0/10"],
+    ]
+    assert success_by_mode([r for r in rows if r["mode"] == "mocap"]) is None  # one mode: nothing to compare
+    png = plot_success(
+        [SuccessRow(r["object"], r["speed_m_s"], r["mode"], r["successes"], r["trials"]) for r in rows],
+        tmp_path / "s.png",
+    )
+    assert png.stat().st_size > 1000
