@@ -355,7 +355,8 @@ def _detector_yaml(d, fitted: dict, measured: dict) -> str:
 """
     src = f"{fit['flights']} flights, {fit['keypoint_tracks']} keypoint tracks, {fit['detections']} detections"
     return f"""detector:                               # oracle keypoints stand in for the shipped detector: MEASURED on its in-flight
-                                        # keypoint errors ({fitted["detector_flights"]}: {src}; fly.sim.detector.fit_detector_errors)
+                                        # keypoint errors ({fitted["detector_flights"]}: {src}; fly.sim.detector.fit_detector_errors;
+                                        # the flights: `softdrone fly campaign --mode vision --keypoints model`, command in benchmarks/RESULTS.md)
   pixel_sigma_px: {_fmt(d.pixel_sigma_px)}               # MEASURED: white scatter per axis (px at 1280 width)
   keypoint_bias_px: {_fmt(d.keypoint_bias_px)}            # MEASURED: per-flight persistent offset per axis; checks, not fitted: {checks}
   outlier_prob: {_fmt(d.outlier_prob)}                # MEASURED: detections > 30 px off at the 912 width, as uniform-disc outliers

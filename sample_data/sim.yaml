@@ -1,7 +1,7 @@
 # Calibrated simulator config: the default of every simulated flight (fly sim, fly campaign),
 # loaded by fly.sim.config.load_default_sim_config; a flight's --config `sim:` section is merged over it,
 # and the resolved config is recorded in every flight's flight.yaml.
-# Written by `benchmarks/calibrate_sim.py` (2026-12-16, 16 seeds per surrogate); do not edit the fitted
+# Written by `benchmarks/calibrate_sim.py` (2026-12-17, 16 seeds per surrogate); do not edit the fitted
 # values by hand, re-run the script. Sources: "paper" = Ubellacker et al., the magnitudes quoted in
 # issue 14 (Fig. 4C-G, Tables S1-S3); "ours" = chosen here, with the reason.
 vehicle:
@@ -35,15 +35,20 @@ estimate:
 wind:                                   # first-order Gauss-Markov gusts (Dryden longitudinal spectrum, MIL-F-8785C)
   gust_sigma_m_s: [0.8124, 0.8124, 0.4062]   # FITTED (horizontal; vertical x0.5, MIL-F-8785C low altitude): tracking 5 cm, 0.04509 m/s (paper ~5 cm, ~0.05 m/s)
   gust_time_constant_s: 2.0          # ours: indoor recirculation / outdoor gusts, L / V of a few m at ~1 m/s
-detector:                               # oracle keypoints stand in for the detector; no shipped detector is measured yet,
-  pixel_sigma_px: 1.0               # so the error model is fitted to the paper's target-pose errors (not to keypoint errors)
-  keypoint_bias_px: 3.772            # FITTED: target yaw at the trajectory start 5.676 deg RMS (paper ~6 deg); position max 6.295 cm (paper up to 5 cm), tilt median 3.596 / max 61.42 deg (paper < 10 deg)
+detector:                               # oracle keypoints stand in for the shipped detector: MEASURED on its in-flight
+                                        # keypoint errors (out/detector_errors: 24 flights, 216 keypoint tracks, 24142 detections; fly.sim.detector.fit_detector_errors;
+                                        # the flights: `softdrone fly campaign --mode vision --keypoints model`, command in benchmarks/RESULTS.md)
+  pixel_sigma_px: 6.23               # MEASURED: white scatter per axis (px at 1280 width)
+  keypoint_bias_px: 4.925            # MEASURED: per-flight persistent offset per axis; checks, not fitted: target yaw at the trajectory start 10.66 deg RMS (paper ~6 deg); position max 11.53 cm (paper up to 5 cm), tilt median 7.323 / max 65.23 deg (paper < 10 deg)
+  outlier_prob: 0.1343                # MEASURED: detections > 30 px off at the 912 width, as uniform-disc outliers
+  dropout_prob: 0.002685                # MEASURED: keypoints in the detector's crop it did not report
   depth_sigma_m: 0.003
   depth_scale_sigma: 0.005           # ours, within the D455 datasheet's < 2 % depth RMS error at 4 m
 calibration:                            # provenance (recorded in every flight.yaml; no effect on the simulation)
   script: benchmarks/calibrate_sim.py
-  date: '2026-12-16'
+  date: '2026-12-17'
   seeds: 16
-  fitted: {vio_bias_sigma_m_s: 1.0e-05, vio_bias_sigma_per_speed: 0.01342, gust_sigma_m_s: 0.8124, keypoint_bias_px: 3.772}
-  paper: {vio_drift_0_5_m_s_m: 0.02, vio_drift_3_m_s_m: 0.07, tracking_position_m: 0.05, target_yaw_deg: 6.0}
-  surrogate: {vio_drift_0_5_m_s_m: 0.02118, vio_drift_3_m_s_m: 0.066, vio_drift_aligned_0_5_m_s_m: 0.008402, vio_drift_aligned_3_m_s_m: 0.03305, tracking_position_m: 0.05, tracking_velocity_m_s: 0.04509, target_yaw_deg: 5.676, target_position_max_m: 0.06295, target_tilt_median_deg: 3.596, target_tilt_max_deg: 61.42}
+  fitted: {vio_bias_sigma_m_s: 1.0e-05, vio_bias_sigma_per_speed: 0.01342, gust_sigma_m_s: 0.8124}
+  detector_measured: {source: 'out/detector_errors', flights: 24, keypoint_tracks: 216, detections: 24142, pixel_sigma_px: 6.23, keypoint_bias_px: 4.925, outlier_prob: 0.1343, dropout_prob: 0.002685}
+  paper: {vio_drift_0_5_m_s_m: 0.02, vio_drift_3_m_s_m: 0.07, tracking_position_m: 0.05}
+  surrogate: {vio_drift_0_5_m_s_m: 0.02118, vio_drift_3_m_s_m: 0.066, vio_drift_aligned_0_5_m_s_m: 0.008402, vio_drift_aligned_3_m_s_m: 0.03305, tracking_position_m: 0.05, tracking_velocity_m_s: 0.04509, target_yaw_deg: 10.66, target_position_max_m: 0.1153, target_tilt_median_deg: 7.323, target_tilt_max_deg: 65.23}

@@ -186,6 +186,14 @@ class DetectorErrorConfig:
         }
 
 
+# The oracle at the paper's detector accuracy: its persistent error fitted to the paper's target yaw at the
+# trajectory start (~6 deg; benchmarks/calibrate_sim.py without --detector-flights, 2026-12-16, 16 seeds), white
+# noise 1 px. sample_data/sim.yaml instead carries the errors measured on the shipped detector, which is about
+# twice as far off as the paper's (no GPU to train it at 912x256); flights and tests that are about the paper's
+# system rather than this detector take this one (`--set sim.detector.<field>=...` for each field below).
+PAPER_LEVEL_DETECTOR = {"pixel_sigma_px": 1.0, "keypoint_bias_px": 3.772, "outlier_prob": 0.0, "dropout_prob": 0.0}
+
+
 @dataclass(frozen=True)
 class SimConfig:
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)

@@ -212,10 +212,10 @@ def test_calibrated_sim_yaml_loads_and_turns_the_error_sources_on():
     fitted = cfg.calibration["fitted"]
     assert cfg.estimate.vio_bias_sigma_m_s == pytest.approx(fitted["vio_bias_sigma_m_s"])
     assert cfg.wind.gust_sigma_m_s[0] == pytest.approx(fitted["gust_sigma_m_s"])
-    measured = cfg.calibration.get("detector_measured")  # the oracle's errors measured on the shipped detector
-    if measured is not None:
-        for k in ("pixel_sigma_px", "keypoint_bias_px", "outlier_prob", "dropout_prob"):
-            assert getattr(cfg.detector, k) == pytest.approx(measured[k]), k
+    measured = cfg.calibration["detector_measured"]  # the oracle's errors: measured on the shipped detector (issue 14)
+    assert measured["flights"] > 0 and "keypoint_bias_px" not in fitted
+    for k in ("pixel_sigma_px", "keypoint_bias_px", "outlier_prob", "dropout_prob"):
+        assert getattr(cfg.detector, k) == pytest.approx(measured[k]), k
     assert to_dict(cfg)["calibration"] == cfg.calibration  # recorded with the config in flight.yaml
 
 
