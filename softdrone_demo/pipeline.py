@@ -6,8 +6,8 @@
 
 Each step calls one stage's public function with the previous step's output files, exactly
 what the corresponding ``softdrone`` command does, so the demo doubles as an integration run.
-The short CPU training gives a weak detector; the flight uses it only when its validation
-keypoint error is good enough and otherwise flies with oracle keypoints, and says so.
+The flight uses the fine-tuned detector when its validation keypoint error is good enough, otherwise the
+shipped detector it started from (oracle keypoints only when no detector covers the object), and says which.
 """
 
 from __future__ import annotations
@@ -197,26 +197,40 @@ def run_demo(
             if med is not None
             else f"it detected no keypoints on the validation images, detection rate {rate:.2f}"
         )
-        note = (
-            f"keypoints from the trained detector (val median error {med:.1f} px, detection rate {rate:.2f})"
-            if use_model
-            else f"keypoints from the oracle: the detector after {train_minutes:g} minute(s) of CPU training is too weak "
-            f"to fly ({why}); train longer (softdrone train fit) and pass --model to fly sim"
-        )
+        shipped = ctx.get("shipped_model")
+        sets = None
+        if use_model:
+            keypoints, model, flown = "model", ctx["model"], "fine-tuned"
+            note = f"keypoints from the fine-tuned detector (val median error {med:.1f} px, detection rate {rate:.2f})"
+            # the registration's per-point bounds take the fine-tuned detector's measured error (as a shipped
+            # model's eval.json gives it to every flight on it)
+            sets = {"perception.keypoint_sigma_px_at_912": med / RADIUS_MEDIAN_PER_SIGMA}
+        elif shipped is not None:  # the minute did not make it fit to fly on this scene: fly the shipped detector
+            keypoints, model, flown = "model", shipped, "shipped"
+            note = (
+                f"keypoints from the shipped detector {shipped}: the fine-tuned one is not fit to fly after "
+                f"{train_minutes:g} minute(s) ({why})"
+            )
+        else:
+            keypoints, model, flown = "oracle", None, None
+            note = (
+                f"keypoints from the oracle: the detector after {train_minutes:g} minute(s) of CPU training is too "
+                f"weak to fly ({why}) and no shipped detector covers the {DEMO_OBJECT}; train longer (softdrone "
+                "train fit) and pass --model to fly sim"
+            )
         r = run_sim(
             object_name=DEMO_OBJECT,
             speed=DEMO_SPEED_M_S,
             mode="vision",
-            keypoints="model" if use_model else "oracle",
-            model=ctx["model"] if use_model else None,
+            keypoints=keypoints,
+            model=model,
             seed=seed,
             out=out / "flight",
-            # the registration's per-point bounds take the fine-tuned detector's measured error (as a shipped
-            # model's eval.json gives it to every flight on it)
-            sets={"perception.keypoint_sigma_px_at_912": med / RADIUS_MEDIAN_PER_SIGMA} if use_model else None,
+            sets=sets,
         )
         ctx["flight"] = r
-        ctx["flight_keypoints"] = "model" if use_model else "oracle"
+        ctx["flight_keypoints"] = keypoints
+        ctx["flight_detector"] = flown
         outcome = "success" if r.success else f"failure: {r.reason}"
         ctx["outcome"] = outcome
         notes = [note]
@@ -262,6 +276,7 @@ def run_demo(
         "shipped_model": ctx.get("shipped_model"),
         "fine_tune": ctx.get("fine_tune"),
         "flight_keypoints": ctx.get("flight_keypoints"),
+        "flight_detector": ctx.get("flight_detector"),  # fine-tuned | shipped | None (oracle keypoints)
         "flight_keypoint_error": ctx.get("flight_keypoint_error"),
         "target_pose_error_at_plan": ctx.get("target_pose_error_at_plan"),
         "steps": [s.__dict__ for s in steps],

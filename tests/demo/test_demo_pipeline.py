@@ -79,5 +79,6 @@ def test_the_demo_fine_tunes_the_shipped_detector_and_flies_it_only_when_it_is_g
     assert {"val_median_px", "val_detection_rate"} <= set(before) & set(after)  # before/after are reported
     m = s["detector_metrics"]
     good = m.get("median_error_px", 1e9) <= 8.0 and m["detection_rate"] >= 0.9
-    assert s["flight_keypoints"] == ("model" if good else "oracle")
+    assert s["flight_keypoints"] == "model"  # the demo's grasp flies a learned detector, asserted from summary.json
+    assert s["flight_detector"] == ("fine-tuned" if good else "shipped")
     assert s["flight_keypoint_error"]["frames"] > 10 and "fine-tuned the shipped detector" in stdout
