@@ -98,7 +98,8 @@ def fit_detector_errors(keypoint_errors: list[dict], min_detections: int = 5) ->
                 tracks.append((float(st["med_u"]) ** 2 + float(st["med_v"]) ** 2, float(st["r_med"]), n))
     if not tracks:
         raise ValueError("no flight with per-keypoint detector errors (fly a vision campaign on the model first)")
-    var_w = float(np.mean([(r / 1.1774) ** 2 for _, r, _ in tracks]))
+    median_radius_per_sigma = np.sqrt(2.0 * np.log(2.0))  # median |e| of a 2-D gaussian, in per-axis sigmas
+    var_w = float(np.mean([(r / median_radius_per_sigma) ** 2 for _, r, _ in tracks]))
     var_p = float(np.mean([m2 / 2.0 - 0.5 * np.pi * var_w / n for m2, _, n in tracks]))
     to_ref = REFERENCE_WIDTH_PX / METER_WIDTH_PX
     thr_ref = OUTLIER_PX_AT_912 * to_ref
