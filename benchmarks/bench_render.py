@@ -1,4 +1,4 @@
-"""Renderer throughput: frames/s of softdrone_core.render at 1280x720 and 640x360.
+"""Renderer throughput: frames/s of softdrone_core.render at 1280x720, 640x360 and 424x240 (the flight camera).
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_render.py [--frames 8] [--threads 0]``
 
@@ -10,7 +10,9 @@ frame for:
   static scene and of the object (what any raycasting renderer must pay);
 * ``no shadows``   - full shading and sensor noise without shadow rays;
 * ``full``         - shadows, shading, image and depth noise, ground-truth keypoints;
-* ``full + blur``  - ``full`` with 5-sample motion blur.
+* ``full + blur``  - ``full`` with 5-sample motion blur;
+* ``bottom band``  - ``full`` tracing only the rows a bottom-half detector reads (``render(rows=)``, the
+  half plus the 3-row depth window: what a rendered flight on the shipped detector renders).
 
 The ratio ``full / raycast only`` is the overhead of our numpy shading. Also the
 one-off scene build (BVH) time. Open3D uses all cores for ray casting unless
@@ -69,7 +71,7 @@ def main() -> None:
         a = np.radians(60 + 60 * k / max(args.frames - 1, 1))
         poses.append(look_at(tgt + [1.0 * np.cos(a), -1.0 * np.sin(a), 0.8], tgt))
 
-    for W, H in ((1280, 720), (640, 360)):
+    for W, H in ((1280, 720), (640, 360), (424, 240)):
         cam = load_camera("d455_color").resize(W, H)
         r.render(cam, poses[0], rng)  # warm the per-camera ray cache
         d_cam = r._rays_cam(cam)[0]
@@ -87,6 +89,7 @@ def main() -> None:
             ("no shadows", lambda T: r.render(cam, T, rng, lighting=no_shadow)),
             ("full", lambda T: r.render(cam, T, rng)),
             ("full + blur", lambda T: r.render(cam, T, rng, blur_from=T @ SE3.from_rotvec([0, 0.02, 0]))),
+            ("bottom band", lambda T: r.render(cam, T, rng, rows=(H // 2 - 3, H))),
         ]
         base = None
         print(f"\n{W}x{H} ({args.frames} frames each; median per frame)")
