@@ -82,6 +82,7 @@ class FlightParts:
     target_truth: Callable[[float], SE3] | None = None  # the target's true pose (None: unknown, a real target)
     track_target: bool = False
     rng: np.random.Generator | None = None  # the mission's stream (observation point)
+    preflight: Callable[[], str | None] | None = None  # checked before arming: a problem keeps it on the ground
 
 
 @dataclass(frozen=True)
@@ -242,6 +243,7 @@ def fly_one(
             recorder=rec,
             rng=parts.rng,
             track_target=parts.track_target,
+            preflight=parts.preflight,
             **kw,
         )
         t_run, c_run = time.perf_counter(), time.process_time()

@@ -142,6 +142,22 @@ def _tracker(cfg: FlightConfig, obj, T_body_camera: SE3, rng: np.random.Generato
     return tracker, scored
 
 
+def _mission_preflight(prior, speed_m_s: float, obj, cfg: FlightConfig, planner, home_world) -> str | None:
+    """The mission part of the pre-flight check a PX4 flight runs before arming (fly.app.px4_flight), on the
+    prior the mission starts from and the vehicle's start ``home_world``: the target, the take-off point, the
+    observation box, the aligned start and the planned grasp inside the geofence and reachable. None: fine (or no
+    prior yaw to place the approach by)."""
+    from ..mission.preflight_checks import flight_path_problems, target_problems
+
+    if prior.yaw_rad is None:
+        return None
+    pose = (*prior.p_world, prior.yaw_rad)
+    problems = target_problems(pose, speed_m_s, cfg.mission) or flight_path_problems(
+        pose, speed_m_s, obj, cfg.mission, planner, home_world=home_world
+    )
+    return "; ".join(problems) or None
+
+
 def _rows_read(source, cam, depth_window_px: int) -> tuple[int, int] | None:
     """The rows a rendered camera must trace for ``source``: a bottom-half detector reads only its crop (half
     the ray casting), widened by the depth window read around a keypoint on the crop's edge; None: all rows."""
@@ -261,6 +277,7 @@ def fly_simulated(
         target_truth=gripper.object_pose,
         track_target=spec.target != "static",
         rng=r_mission,
+        preflight=lambda: _mission_preflight(prior, spec.speed_m_s, obj, cfg, planner, p0),
     )
 
     def metadata(run: FlightRun) -> FlightMetadata:

@@ -54,6 +54,7 @@ MAX_CATCH_UP_TICKS = 5  # late by up to this many control periods: catch up; lat
 
 
 class Phase(str, Enum):
+    PREFLIGHT = "preflight"  # the mission's own checks, on the ground and not armed
     TAKEOFF = "takeoff"
     OBSERVE = "observe"
     ALIGN = "align"
@@ -175,9 +176,12 @@ class GraspMission:
         rng: np.random.Generator | None = None,
         track_target: bool = False,
         stop_requested: Callable[[], str | None] | None = None,
+        preflight: Callable[[], str | None] | None = None,
     ) -> None:
         """``stop_requested``: polled every control tick; a non-empty reason (``"interrupted by SIGTERM"``,
-        :mod:`fly.mission.interrupt`) aborts the mission through its failsafe path."""
+        :mod:`fly.mission.interrupt`) aborts the mission through its failsafe path. ``preflight``: called once
+        before arming; a problem (one line) ends the mission on the ground, never armed
+        (:func:`fly.mission.preflight_checks.mission_check` on the prior: the geofence, the planner)."""
         if not (math.isfinite(speed_m_s) and speed_m_s > 0):
             raise ValueError(f"grasp speed must be a positive number of m/s, got {speed_m_s}")
         self.vehicle, self.gripper, self.tracker, self.planner = vehicle, gripper, tracker, planner
@@ -189,6 +193,7 @@ class GraspMission:
         self.rec = recorder or MissionRecorder(None)
         self.rng = rng or np.random.default_rng(0)
         self.track_target = track_target
+        self._preflight = preflight
         self.dt = 1.0 / self.cfg.control_rate_hz
         self.offset_m = self.cfg.grasp_offset_m if self.cfg.grasp_offset_m is not None else DEFAULT_GRASP_OFFSET_M
         self.phase = Phase.TAKEOFF
@@ -213,6 +218,13 @@ class GraspMission:
         reason = ""
         landed = False
         try:
+            problem = None
+            if self._preflight is not None:
+                self.phase = Phase.PREFLIGHT
+                problem = self._preflight()
+            if problem:
+                self.rec.event(v.now(), "preflight", ok=False, detail=problem)
+                raise MissionAbort(f"pre-flight check failed: {problem}; not arming")
             self._takeoff()
             self._observe()
             self._align()
