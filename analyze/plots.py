@@ -146,34 +146,49 @@ def plot_error_budget(groups: list[tuple[str, np.ndarray, np.ndarray]], path: pa
 
 
 def plot_sweep(rows: list[dict], path: pathlib.Path) -> pathlib.Path:
-    """Success rate against the swept config value (``fly campaign --sweep``), one line per (key, object, speed,
-    mode); numeric values on a numeric axis, others as categories; each point labelled successes/trials."""
+    """Success rate against the swept config value (``fly campaign --sweep``): one panel per (swept key, object),
+    one line per (speed, mode); numeric values on a numeric axis, others as categories; each point labelled
+    successes/trials."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
-    groups: dict[tuple, list[dict]] = {}
-    for r in rows:
-        groups.setdefault((r["key"], r["object"], r["speed_m_s"], r["mode"]), []).append(r)
-    numeric = all(isinstance(r["value"], (int, float)) and not isinstance(r["value"], bool) for r in rows)
-    cats = list(dict.fromkeys(str(r["value"]) for r in rows))
-    for (_key, obj, speed, mode), rs in groups.items():
-        rs = sorted(rs, key=lambda r: r["value"]) if numeric else rs
-        x = [r["value"] if numeric else cats.index(str(r["value"])) for r in rs]
-        y = [100.0 * r["rate"] for r in rs]
-        ax.plot(x, y, "o-", label=f"{obj} {speed:g} m/s {mode}")
-        for xi, yi, r in zip(x, y, rs):
-            ax.annotate(
-                f"{r['successes']}/{r['trials']}",
-                (xi, yi),
-                textcoords="offset points",
-                xytext=(0, 5),
-                ha="center",
-                fontsize=7,
-            )
-    if not numeric:
-        ax.set_xticks(range(len(cats)), cats, fontsize=7)
-    ax.set_xlabel(" / ".join(dict.fromkeys(r["key"] for r in rows)))
-    ax.set_ylabel("success (%)")
-    ax.set_ylim(-5, 110)
-    ax.legend(fontsize=7)
-    ax.set_title("grasp success against the swept parameter", fontsize=10)
+    panels = list(dict.fromkeys((r["key"], r["object"]) for r in rows))
+    keys = list(dict.fromkeys(k for k, _ in panels))
+    objects = list(dict.fromkeys(o for _, o in panels))
+    fig, axs = plt.subplots(
+        len(keys), len(objects), figsize=(3.6 * len(objects) + 0.6, 2.8 * len(keys) + 0.4), squeeze=False
+    )
+    for i, key in enumerate(keys):
+        mine = [r for r in rows if r["key"] == key]
+        numeric = all(isinstance(r["value"], (int, float)) and not isinstance(r["value"], bool) for r in mine)
+        cats = list(dict.fromkeys(str(r["value"]) for r in mine))
+        for j, obj in enumerate(objects):
+            ax = axs[i][j]
+            groups: dict[tuple, list[dict]] = {}
+            for r in mine:
+                if r["object"] == obj:
+                    groups.setdefault((r["speed_m_s"], r["mode"]), []).append(r)
+            for (speed, mode), rs in groups.items():
+                rs = sorted(rs, key=lambda r: r["value"]) if numeric else rs
+                x = [r["value"] if numeric else cats.index(str(r["value"])) for r in rs]
+                y = [100.0 * r["rate"] for r in rs]
+                ax.plot(x, y, "o-", label=f"{speed:g} m/s {mode}")
+                for xi, yi, r in zip(x, y, rs):
+                    ax.annotate(
+                        f"{r['successes']}/{r['trials']}",
+                        (xi, yi),
+                        textcoords="offset points",
+                        xytext=(0, 4),
+                        ha="center",
+                        fontsize=6,
+                    )
+            if not numeric:
+                ax.set_xticks(range(len(cats)), cats, fontsize=7)
+            ax.set_title(obj, fontsize=9)
+            ax.set_xlabel(key, fontsize=7)
+            ax.set_ylim(-5, 115)
+            if j == 0:
+                ax.set_ylabel("success (%)")
+            if groups:
+                ax.legend(fontsize=6)
+    fig.suptitle("grasp success against the swept parameter", fontsize=10)
+    fig.tight_layout()
     return _save(fig, path)
