@@ -219,10 +219,6 @@ def magnitude_table(vision: list[dict], mocap: list[dict]) -> tuple[str, list[tu
         items.append(
             ("target yaw at the trajectory start (deg, RMS)", 6.0, float(np.sqrt(np.mean(np.square(yaw)))), len(yaw))
         )
-    return _ratio_table(items)
-
-
-def _ratio_table(items: list[tuple]) -> tuple[str, list[tuple]]:
     head = "| quantity | paper | simulated | ratio | within x2 | flights |\n|---|---|---|---|---|---|\n"
     lines, out = [], []
     for name, paper, m, n in items:

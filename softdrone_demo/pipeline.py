@@ -186,7 +186,7 @@ def run_demo(
 
     def fly():
         from fly.app.campaign import run_sim
-        from fly.app.config import RADIUS_MEDIAN_PER_SIGMA
+        from fly.perception.keypoint_error import RADIUS_MEDIAN_PER_SIGMA
 
         m = _metrics(ctx["eval"])
         med, rate = m.get("median_error_px"), m.get("detection_rate", 0.0)

@@ -27,6 +27,7 @@ from softdrone_core.grasp_bounds import GripperDims
 
 from ..mission.config import ApproachConfig, MissionConfig, ObservationConfig
 from ..perception.estimator import EstimatorConfig
+from ..perception.keypoint_error import RADIUS_MEDIAN_PER_SIGMA
 from ..perception.registration import RegistrationConfig
 from ..perception.smoother import SmootherConfig
 from ..px4.vehicle import Px4Config
@@ -177,9 +178,6 @@ def _model_crop(model: pathlib.Path | None) -> str | None:
     """The crop rule of a model.json (None where it cannot be read)."""
     meta = _model_file(model)
     return None if meta is None else meta.get("crop", "bottom_half")
-
-
-RADIUS_MEDIAN_PER_SIGMA = math.sqrt(2.0 * math.log(2.0))  # median |e| of a 2-D gaussian, in per-axis sigmas
 
 
 def model_keypoint_sigma_px(model: pathlib.Path | None) -> float | None:

@@ -147,15 +147,14 @@ def _mission_preflight(prior, speed_m_s: float, obj, cfg: FlightConfig, planner,
     prior the mission starts from and the vehicle's start ``home_world``: the target, the take-off point, the
     observation box, the aligned start and the planned grasp inside the geofence and reachable. None: fine (or no
     prior yaw to place the approach by)."""
-    from ..mission.preflight_checks import flight_path_problems, target_problems
+    from ..mission.preflight_checks import mission_check
 
     if prior.yaw_rad is None:
         return None
-    pose = (*prior.p_world, prior.yaw_rad)
-    problems = target_problems(pose, speed_m_s, cfg.mission) or flight_path_problems(
-        pose, speed_m_s, obj, cfg.mission, planner, home_world=home_world
+    ok, detail = mission_check(
+        (*prior.p_world, prior.yaw_rad), speed_m_s, obj, cfg.mission, planner, home_world=home_world
     )
-    return "; ".join(problems) or None
+    return None if ok else detail
 
 
 def _rows_read(source, cam, depth_window_px: int) -> tuple[int, int] | None:

@@ -155,11 +155,16 @@ def flight_path_problems(
 
 
 def mission_check(
-    target_pose, speed_m_s: float, obj: ObjectModel, cfg: MissionConfig, planner: GraspPlanner
+    target_pose,
+    speed_m_s: float,
+    obj: ObjectModel,
+    cfg: MissionConfig,
+    planner: GraspPlanner,
+    home_world=(0.0, 0.0, 0.0),
 ) -> tuple[bool, str]:
-    """The pre-flight line for the mission itself: (ok, detail)."""
+    """The pre-flight line for the mission itself: (ok, detail). ``home_world``: where the vehicle takes off."""
     problems = target_problems(target_pose, speed_m_s, cfg) or flight_path_problems(
-        target_pose, speed_m_s, obj, cfg, planner
+        target_pose, speed_m_s, obj, cfg, planner, home_world=home_world
     )
     if problems:
         return False, "; ".join(problems)

@@ -22,6 +22,7 @@ from .types import CameraFrame, Keypoints
 REFERENCE_WIDTH_PX = 912  # the paper's network input width (train.config.EvalConfig.reference_size)
 
 
+RADIUS_MEDIAN_PER_SIGMA = float(np.sqrt(2.0 * np.log(2.0)))  # median |e| of a 2-D gaussian, in per-axis sigmas
 OUTLIER_PX_AT_912 = 30.0  # a detection this far off is an outlier (the shipped model's report: "> 30 px share")
 
 

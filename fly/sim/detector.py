@@ -75,7 +75,7 @@ def fit_detector_errors(keypoint_errors: list[dict], min_detections: int = 5) ->
     Pixel figures are returned at the oracle's reference width (:data:`REFERENCE_WIDTH_PX`), with ``flights``,
     ``keypoint_tracks`` and ``detections`` for the record.
     """
-    from ..perception.keypoint_error import OUTLIER_PX_AT_912
+    from ..perception.keypoint_error import OUTLIER_PX_AT_912, RADIUS_MEDIAN_PER_SIGMA
     from ..perception.keypoint_error import REFERENCE_WIDTH_PX as METER_WIDTH_PX
     from ..perception.keypoint_sources import OracleConfig
 
@@ -98,8 +98,7 @@ def fit_detector_errors(keypoint_errors: list[dict], min_detections: int = 5) ->
                 tracks.append((float(st["med_u"]) ** 2 + float(st["med_v"]) ** 2, float(st["r_med"]), n))
     if not tracks:
         raise ValueError("no flight with per-keypoint detector errors (fly a vision campaign on the model first)")
-    median_radius_per_sigma = np.sqrt(2.0 * np.log(2.0))  # median |e| of a 2-D gaussian, in per-axis sigmas
-    var_w = float(np.mean([(r / median_radius_per_sigma) ** 2 for _, r, _ in tracks]))
+    var_w = float(np.mean([(r / RADIUS_MEDIAN_PER_SIGMA) ** 2 for _, r, _ in tracks]))
     var_p = float(np.mean([m2 / 2.0 - 0.5 * np.pi * var_w / n for m2, _, n in tracks]))
     to_ref = REFERENCE_WIDTH_PX / METER_WIDTH_PX
     thr_ref = OUTLIER_PX_AT_912 * to_ref
