@@ -317,7 +317,12 @@ def bench_step(repeats: int, threads: int, model_dir: str | None, precisions, pa
                 cmap, _ = km.infer(x[None])
                 c.append(time.perf_counter())
                 uv_net, _ = parse_cmap(
-                    cmap[0], km.meta.cmap_threshold, km.meta.refine_window, km.meta.stride, km.meta.input_size
+                    cmap[0],
+                    km.meta.cmap_threshold,
+                    km.meta.refine_window,
+                    km.meta.stride,
+                    km.meta.input_size,
+                    km.meta.refine,
                 )
                 uv = pm.inverse(uv_net)
                 if len(uv) != obj.num_keypoints:  # a network over several objects: this object's channels

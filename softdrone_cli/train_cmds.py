@@ -121,6 +121,9 @@ def evaluate(
     checkpoint: str = typer.Option("best", help="best | last (in a run dir)."),
     threshold: Optional[float] = typer.Option(None, help="cmap peak threshold (default: the run's, 0.1)."),
     pck_px: Optional[float] = typer.Option(None, help="PCK threshold in pixels at 912x256 (default 5)."),
+    refine: Optional[str] = typer.Option(
+        None, help="Sub-pixel refinement: taylor (DARK) | centroid (trt_pose's) (default: the run's, taylor)."
+    ),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output folder."),
 ) -> None:
     """Pixel error, detection rate, PCK (also against object distance) and COCO keypoint AP of a run.
@@ -140,6 +143,7 @@ def evaluate(
         overwrite=overwrite,
         cmap_threshold=threshold,
         pck_px=pck_px,
+        refine=refine,
     )
     m = res.metrics
     base = m["mean_keypoint_baseline"]

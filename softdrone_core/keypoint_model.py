@@ -22,6 +22,8 @@ on the backend, onnxruntime or torch.
     stride            4: network input pixels per cmap pixel
     cmap_threshold    0.1: minimum peak value of a detection (trt_pose default)
     refine_window     5: side of the sub-pixel refinement window (cmap pixels)
+    refine            "taylor" | "centroid": the sub-pixel refinement (parse_cmap); a
+                      model.json without it was evaluated with "centroid" and keeps it
     upsample_channels head width (256 in the paper configuration)
     cmap_channels, paf_channels
     files             {"onnx": "model.onnx", "torchscript": "model.ts",
@@ -115,6 +117,7 @@ class ModelMetadata:
     stride: int = 4
     cmap_threshold: float = 0.1  # trt_pose default
     refine_window: int = 5  # trt_pose default
+    refine: str = "centroid"  # the refinement its stated errors were measured with (older files: trt_pose's)
     upsample_channels: int = 256
     files: dict[str, str] = field(default_factory=dict)
     architecture: str = ARCHITECTURE
@@ -148,6 +151,7 @@ class ModelMetadata:
             "stride": self.stride,
             "cmap_threshold": self.cmap_threshold,
             "refine_window": self.refine_window,
+            "refine": self.refine,
             "upsample_channels": self.upsample_channels,
             "cmap_channels": self.cmap_channels,
             "paf_channels": self.paf_channels,
@@ -178,6 +182,7 @@ class ModelMetadata:
                 stride=int(d["stride"]),
                 cmap_threshold=float(d["cmap_threshold"]),
                 refine_window=int(d["refine_window"]),
+                refine=check_refine(str(d.get("refine", "centroid")), f"{source}: refine"),
                 upsample_channels=int(d.get("upsample_channels", 256)),
                 files={str(k): str(v) for k, v in d.get("files", {}).items()},
                 onnx_input=str(d.get("onnx_input", "input")),
@@ -232,24 +237,84 @@ def normalize_image(rgb_net: np.ndarray, mean, std) -> np.ndarray:
     return np.ascontiguousarray(y.transpose(2, 0, 1))
 
 
+REFINES = ("taylor", "centroid")
+
+
+def check_refine(name: str, where: str = "refine") -> str:
+    if name not in REFINES:
+        raise InputError(f"{where}: unknown sub-pixel refinement {name!r}; known: {', '.join(REFINES)}")
+    return name
+
+
+def _centroid(w: np.ndarray, i0: int, j0: int) -> tuple[float, float] | None:
+    """Centroid (j, i) of the non-negative window ``w`` whose top-left cell is (i0, j0); None if it is all zero."""
+    w = np.clip(w, 0.0, None).astype(float)
+    tot = w.sum()
+    if tot <= 0:
+        return None
+    j = float((w.sum(axis=0) * np.arange(j0, j0 + w.shape[1])).sum() / tot)
+    i = float((w.sum(axis=1) * np.arange(i0, i0 + w.shape[0])).sum() / tot)
+    return j, i
+
+
+def _taylor_offset(c: np.ndarray, i: int, j: int, window: int) -> tuple[float, float] | None:
+    """DARK's sub-pixel offset (dj, di) of the maximum at (i, j) of one channel ``c`` (H, W): the map smoothed
+    with a ``window`` x ``window`` Gaussian (so that the network's ripples do not pick the step), then a
+    Newton step on its logarithm, -H^-1 g, with central differences at the maximum (Zhang et al., "Distribution-
+    Aware Coordinate Representation for Human Pose Estimation", CVPR 2020). Exact for a Gaussian peak, which is
+    what the network is trained to draw (:func:`train.targets.generate_cmap`). Where the smoothing would reach
+    past the map's edge (its reflection there would pull the peak towards the edge: 0.85 cell for a peak 1.15
+    cells in) the step is taken on the map itself. None where it does not apply: the maximum on the map's
+    border, a Hessian that is not negative definite, or a step beyond one cell."""
+    H, W = c.shape
+    if not (1 <= i < H - 1 and 1 <= j < W - 1):
+        return None
+    h = max(int(window) // 2, 1)
+    r = h + 1  # the blurred 3x3 neighbourhood depends on this patch
+    if r <= i < H - r and r <= j < W - r:
+        k = 2 * h + 1
+        patch = np.asarray(cv2.GaussianBlur(c[i - r : i + r + 1, j - r : j + r + 1].astype(np.float32), (k, k), 0))
+        a = b = r
+    else:
+        patch, a, b = c[i - 1 : i + 2, j - 1 : j + 2], 1, 1
+    L = np.log(np.clip(patch, 1e-10, None).astype(float))
+    dx = 0.5 * (L[a, b + 1] - L[a, b - 1])
+    dy = 0.5 * (L[a + 1, b] - L[a - 1, b])
+    dxx = L[a, b + 1] - 2.0 * L[a, b] + L[a, b - 1]
+    dyy = L[a + 1, b] - 2.0 * L[a, b] + L[a - 1, b]
+    dxy = 0.25 * (L[a + 1, b + 1] - L[a + 1, b - 1] - L[a - 1, b + 1] + L[a - 1, b - 1])
+    det = dxx * dyy - dxy * dxy
+    if not (dxx < 0 and det > 1e-12):
+        return None
+    oj = -(dyy * dx - dxy * dy) / det
+    oi = -(dxx * dy - dxy * dx) / det
+    if not (abs(oj) <= 1.0 and abs(oi) <= 1.0 and np.isfinite(oj) and np.isfinite(oi)):
+        return None
+    return float(oj), float(oi)
+
+
 def parse_cmap(
     cmap: np.ndarray,
     threshold: float = 0.1,
     window: int = 5,
     stride: int = 4,
     input_size: tuple[int, int] | None = None,
+    refine: str = "centroid",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Best peak per channel, refined to sub-pixel; (uv_net (C, 2) NaN when missing, confidence (C,)).
 
-    As trt_pose: the channel maximum must exceed ``threshold``; its position is
-    refined by the centroid of the (non-negative) cmap values in a ``window`` x
-    ``window`` neighbourhood (truncated at the border, not reflected). Coordinates
-    are network-input pixels (``stride`` input pixels per cmap pixel). The
-    confidence is the peak value (also for channels below the threshold); a
-    missing keypoint is NaN, never a fake (0, 0). With ``input_size`` (W, H), a
-    peak outside the network input (the map overhangs it when W or H is not a
-    multiple of 32, e.g. 912) is missing too.
+    As trt_pose: the channel maximum must exceed ``threshold``. ``refine`` "centroid" (trt_pose's) takes the
+    centroid of the (non-negative) cmap values in a ``window`` x ``window`` neighbourhood (truncated at the
+    border, not reflected); it is pulled towards the maximum's cell centre when the peak is wider than the
+    window (the shipped detector's: a fifth of the way out on the held-out set), so "taylor" (DARK,
+    :func:`_taylor_offset`) takes the peak of the smoothed log map instead, falling back to the centroid where
+    that does not apply. Held-out median at 912x256 with the shipped detector: 6.7 px centroid, 6.1 taylor
+    (benchmarks/RESULTS.md). Coordinates are network-input pixels (``stride`` input pixels per cmap pixel).
+    The confidence is the peak value (also for channels below the threshold); a missing keypoint is NaN,
+    never a fake (0, 0). With ``input_size`` (W, H), a peak outside the network input (the map overhangs it
+    when W or H is not a multiple of 32, e.g. 912) is missing too.
     """
+    check_refine(refine)
     c = np.asarray(cmap, dtype=np.float32)
     if c.ndim != 3:
         raise ValueError(f"cmap must be (C, H, W), got shape {c.shape}")
@@ -261,14 +326,12 @@ def parse_cmap(
     r = max(int(window) // 2, 0)
     for k in np.nonzero(conf > threshold)[0]:
         i, j = divmod(int(idx[k]), W)
-        i0, i1, j0, j1 = max(i - r, 0), min(i + r + 1, H), max(j - r, 0), min(j + r + 1, W)
-        w = np.clip(c[k, i0:i1, j0:j1], 0.0, None).astype(float)
-        tot = w.sum()
-        if tot <= 0:
-            jj, ii = float(j), float(i)
+        off = _taylor_offset(c[k], i, j, window) if refine == "taylor" else None
+        if off is not None:
+            jj, ii = j + off[0], i + off[1]
         else:
-            jj = float((w.sum(axis=0) * np.arange(j0, j1)).sum() / tot)
-            ii = float((w.sum(axis=1) * np.arange(i0, i1)).sum() / tot)
+            i0, i1, j0, j1 = max(i - r, 0), min(i + r + 1, H), max(j - r, 0), min(j + r + 1, W)
+            jj, ii = _centroid(c[k, i0:i1, j0:j1], i0, j0) or (float(j), float(i))
         uv[k] = ((jj + 0.5) * stride - 0.5, (ii + 0.5) * stride - 0.5)
     if input_size is not None:
         w_in, h_in = input_size
@@ -494,6 +557,11 @@ class KeypointModel:
         x, pm = self.preprocess(rgb)
         cmap, _ = self.infer(x[None])
         uv_net, conf = parse_cmap(
-            cmap[0], self.meta.cmap_threshold, self.meta.refine_window, self.meta.stride, self.meta.input_size
+            cmap[0],
+            self.meta.cmap_threshold,
+            self.meta.refine_window,
+            self.meta.stride,
+            self.meta.input_size,
+            self.meta.refine,
         )
         return pm.inverse(uv_net), conf

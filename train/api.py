@@ -15,6 +15,7 @@ from typing import Any
 
 from softdrone_core.config import from_dict, to_dict
 from softdrone_core.errors import TrainInputError
+from softdrone_core.keypoint_model import check_refine
 
 from .checkpoint import CHECKPOINT_DIR, LAST, load_checkpoint, model_from_checkpoint
 from .config import TrainConfig, load_train_config
@@ -196,17 +197,25 @@ def run_eval(
     device: str = "cpu",
     cmap_threshold: float | None = None,
     pck_px: float | None = None,
+    refine: str | None = None,
     progress: bool = True,
 ) -> EvalResult:
     """Evaluate ``run`` (run dir or checkpoint file) on ``dataset`` (dir: its ``split``; or a COCO file).
 
     ``out`` None writes nothing (metrics only); the CLI defaults to ``RUN/eval_<split>``.
     """
+    if refine is not None:
+        check_refine(refine, "--refine")
     ckpt, ckpt_path = load_checkpoint(run, checkpoint)
     model = model_from_checkpoint(ckpt, str(ckpt_path))
     cfg = from_dict(ckpt["config"], TrainConfig, source=str(ckpt_path))
     ev = dataclasses.replace(
-        cfg.eval, **{k: v for k, v in {"cmap_threshold": cmap_threshold, "pck_px": pck_px}.items() if v is not None}
+        cfg.eval,
+        **{
+            k: v
+            for k, v in {"cmap_threshold": cmap_threshold, "pck_px": pck_px, "refine": refine}.items()
+            if v is not None
+        },
     )
     coco_file, split_obj = _eval_split(pathlib.Path(dataset), split)
     if list(split_obj.keypoint_names) != list(ckpt["keypoint_names"]):

@@ -86,6 +86,9 @@ class TargetConfig:
 class EvalConfig:
     cmap_threshold: float = 0.1  # trt_pose default
     refine_window: int = 5  # trt_pose default
+    # sub-pixel refinement (softdrone_core.keypoint_model.parse_cmap): DARK's Taylor step on the smoothed log map
+    # (Zhang et al., CVPR 2020); "centroid" is trt_pose's. Held-out median 6.7 -> 6.1 px (benchmarks/RESULTS.md)
+    refine: Literal["taylor", "centroid"] = "taylor"
     pck_px: float = 5.0  # PCK threshold at the reference scale
     reference_size: tuple[int, int] = (912, 256)  # errors are reported at this network scale (paper)
     oks_sigma: float = 0.05  # COCO OKS per-keypoint sigma (pycocotools AP); COCO humans use 0.025-0.107

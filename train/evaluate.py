@@ -94,7 +94,7 @@ def predict(
         cmap = cmap.float().cpu().numpy()
         for b, i in enumerate(idx):
             rec, pm = split.images[i], pms[b]
-            uv_net, c = parse_cmap(cmap[b], cfg.cmap_threshold, cfg.refine_window, stride, input_size)
+            uv_net, c = parse_cmap(cmap[b], cfg.cmap_threshold, cfg.refine_window, stride, input_size, cfg.refine)
             out["pred"][i] = pm.inverse(uv_net)
             conf[i] = c
             if len(rec.uv_px):
@@ -265,6 +265,7 @@ def evaluate(
             "reference_size": list(cfg.reference_size),
             "pck_px": cfg.pck_px,
             "cmap_threshold": cfg.cmap_threshold,
+            "refine": cfg.refine,
             "split": split.source,
         }
     )

@@ -51,6 +51,8 @@ from softdrone_core.keypoint_model import (
 )
 from softdrone_core.version import softdrone_version
 
+from .config import EvalConfig
+
 ONNX_OPSET = 17
 ONNX_TOLERANCE = 1e-4  # issue: max |cmap(onnx) - cmap(torch)| <= 1e-4
 PRECISIONS = ("fp32", "fp16", "int8")
@@ -221,6 +223,7 @@ def metadata_from_checkpoint(ckpt: dict, source: dict) -> ModelMetadata:
         stride=int(ckpt["stride"]),
         cmap_threshold=float(ev.get("cmap_threshold", 0.1)),
         refine_window=int(ev.get("refine_window", 5)),
+        refine=str(ev.get("refine", EvalConfig.refine)),
         upsample_channels=int(ckpt["upsample_channels"]),
         source={"softdrone_version": softdrone_version(), **source},
     )

@@ -289,7 +289,7 @@ def _validate(
                 if not len(gt):
                     continue
                 gt = gt[int(np.argmax(np.isfinite(gt[..., 0]).sum(axis=1)))]
-                uv, _ = parse_cmap(cm[k], ev.cmap_threshold, ev.refine_window, STRIDE, ds.input_size)
+                uv, _ = parse_cmap(cm[k], ev.cmap_threshold, ev.refine_window, STRIDE, ds.input_size, ev.refine)
                 has_gt = np.isfinite(gt[:, 0])
                 hit = has_gt & np.isfinite(uv[:, 0])
                 e = np.linalg.norm((uv[hit] - gt[hit]) * scale, axis=1)

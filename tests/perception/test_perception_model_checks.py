@@ -118,3 +118,19 @@ def test_check_frame_size_keeps_the_paper_cameras(onnx_model):
             check_frame_size(paper, w, h)
     flight = ModelMetadata(**{**paper.__dict__, "input_size": (456, 128)})
     assert check_frame_size(flight, 424, 240).crop_xywh == (0, 120, 424, 120)  # the sim's render size: 1.08x
+
+
+def test_a_model_json_keeps_the_refinement_its_errors_were_measured_with(onnx_model, tmp_path):
+    """An older model.json (no "refine") was evaluated with trt_pose's centroid and keeps it; an unknown one is
+    refused naming the field."""
+    d = _copy(onnx_model, tmp_path / "m")
+    doc = json.loads((d / "model.json").read_text())
+    assert doc["refine"] == "centroid"  # written back as it was read
+    del doc["refine"]
+    (d / "model.json").write_text(json.dumps(doc))
+    assert KeypointModel.load(d).meta.refine == "centroid"
+    doc["refine"] = "dark"
+    (d / "model.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"model.json: refine: unknown sub-pixel refinement 'dark'") as e:
+        KeypointModel.load(d)
+    assert len(str(e.value).splitlines()) == 1

@@ -26,6 +26,7 @@ def test_export_writes_files_and_metadata_the_runtime_reads(exported, tiny_run):
     assert meta.input_size == (64, 64) and meta.crop == "bottom_half" and meta.stride == 4
     assert meta.pixel_map.src_size == (256, 256) and meta.pixel_map.crop_xywh == (0, 128, 256, 128)
     assert meta.cmap_threshold == 0.1 and meta.refine_window == 5 and meta.upsample_channels == 8
+    assert meta.refine == "taylor"  # the run's eval refinement (its default), what its errors were measured with
     assert meta.files == {"onnx": "model.onnx", "torchscript": "model.ts"}
     ckpt, _ = load_checkpoint(tiny_run)
     assert list(meta.mean) == ckpt["norm"]["mean"] and list(meta.std) == ckpt["norm"]["std"]

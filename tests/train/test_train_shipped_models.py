@@ -101,7 +101,7 @@ def test_the_int8_model_matches_its_own_weights_computed_in_fp32(shipped_models,
             with torch.no_grad():
                 cmap, _ = net(torch.from_numpy(x[None]))
             uv, conf = parse_cmap(
-                cmap[0].numpy(), meta.cmap_threshold, meta.refine_window, meta.stride, meta.input_size
+                cmap[0].numpy(), meta.cmap_threshold, meta.refine_window, meta.stride, meta.input_size, meta.refine
             )
             return pm.inverse(uv), conf
 

@@ -24,14 +24,52 @@ def test_missing_keypoints_leave_their_channel_empty_and_instances_take_the_max(
     assert generate_cmap(uv[:1], (12, 12), 1.0)[1].max() == 0.0
 
 
+@pytest.mark.parametrize("refine", ["centroid", "taylor"])
 @pytest.mark.parametrize("uv_net", [(41.3, 22.7), (10.0, 50.2), (97.6, 6.1)])
-def test_parse_cmap_recovers_the_keypoint_from_its_target(uv_net):
+def test_parse_cmap_recovers_the_keypoint_from_its_target(uv_net, refine):
     stride = 4
     uv = np.array([[uv_net]])
     cmap = generate_cmap(to_map_coords(uv, stride), (16, 32), sigma=1.0)
-    found, conf = parse_cmap(cmap, threshold=0.1, window=5, stride=stride)
+    found, conf = parse_cmap(cmap, threshold=0.1, window=5, stride=stride, refine=refine)
     assert np.allclose(found[0], uv_net, atol=0.35 * stride)  # sub-pixel: well below one cmap pixel
     assert conf[0] > 0.5
+
+
+def test_taylor_refinement_finds_a_wide_peak_that_the_centroid_pulls_to_the_cell_centre():
+    """The shipped detector's peaks: stdev 0.1 of the 32-row map, sigma 3.2 cells, wider than the 5x5 window.
+    The window's centroid moves only a fraction of the sub-cell offset; DARK's Taylor step on the smoothed log
+    map finds the peak of a Gaussian to a few hundredths of a cell wherever it lies in its cell."""
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(20, 90, 40), rng.uniform(8, 24, 40)])  # map pixels, inside
+    err = {"centroid": [], "taylor": []}
+    for p in pts:
+        cmap = generate_cmap(p.reshape(1, 1, 2), (32, 114), sigma=3.2)
+        for refine in err:
+            uv, _ = parse_cmap(cmap, threshold=0.1, window=5, stride=1, refine=refine)
+            err[refine].append(np.abs(uv[0] - p).max())
+    assert max(err["taylor"]) < 0.05
+    assert np.median(err["centroid"]) > 5 * np.median(err["taylor"])
+    assert max(err["centroid"]) > 0.2  # the bias that "taylor" removes: up to ~0.4 of a cell
+
+
+def test_taylor_refinement_near_and_on_the_map_border():
+    """Near the edge the smoothing would see its own reflection (a peak 1.15 cells in moved 0.85 cell towards
+    the edge): the step is taken on the map itself there. On the border row there is no central difference
+    and the centroid's answer stands."""
+    near = generate_cmap(np.array([[[12.3, 1.15]]]), (16, 32), sigma=1.5)
+    uv, _ = parse_cmap(near, window=5, stride=1, refine="taylor")
+    assert np.allclose(uv[0], (12.3, 1.15), atol=0.02)
+    edge = generate_cmap(np.array([[[0.2, 7.0]]]), (16, 32), sigma=1.5)
+    a, _ = parse_cmap(edge, window=5, stride=4, refine="taylor")
+    b, _ = parse_cmap(edge, window=5, stride=4, refine="centroid")
+    assert np.allclose(a, b)
+
+
+def test_an_unknown_refinement_is_refused():
+    from softdrone_core.errors import InputError
+
+    with pytest.raises(InputError, match="unknown sub-pixel refinement 'dark'.*taylor, centroid"):
+        parse_cmap(np.zeros((1, 4, 4), np.float32), refine="dark")
 
 
 def test_paf_holds_unit_vectors_along_the_link_and_nothing_far_away():
