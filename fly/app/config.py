@@ -78,6 +78,13 @@ class PerceptionConfig:
     # (EstimatorConfig). None: for a model flight, from the model's held-out median error (eval.json beside its
     # model.json: median / 1.1774, the radius median of a 2-D gaussian), else off
     keypoint_sigma_px_at_912: float | None = None
+    # with those widened bounds a pose needs at least this share of the detected keypoints as inliers
+    # (EstimatorConfig.min_inlier_share: the measurements behind the 0.5). 0: off
+    min_inlier_share: float = EstimatorConfig.min_inlier_share
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_inlier_share < 1.0:
+            raise ValueError(f"min_inlier_share must be in [0, 1), got {self.min_inlier_share}")
 
     def estimator(self) -> EstimatorConfig:
         return EstimatorConfig(
@@ -86,6 +93,7 @@ class PerceptionConfig:
             depth_window_px=self.depth_window_px,
             depth_foreground_gap_m=self.depth_foreground_gap_m,
             keypoint_sigma_px_at_912=self.keypoint_sigma_px_at_912,
+            min_inlier_share=self.min_inlier_share,
         )
 
 

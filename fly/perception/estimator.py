@@ -47,8 +47,18 @@ class EstimatorConfig:
     # does not cover at our detector's errors; every point with a depth then gets sigma_xy in its bound (with the
     # depth term for points from a depth image). None: off (the fixed bound and the depth term only)
     keypoint_sigma_px_at_912: float | None = None
+    # with the pixel term in the bounds (keypoint_sigma_px_at_912 set), a registered pose needs at least this share
+    # of the detected keypoints among its inliers (those without a depth count against it): the widened bounds make
+    # a chance consensus of three or four points easy. Ours, measured on flights on the shipped detector
+    # (2026-12-17, 672 registrations): with 3 or 4 inliers of 10 the pose was 80-94 cm off in the median (the
+    # keypoints on the table beside a 16 cm box seen from 3.6 m, bounds ~10 cm), with 5 8 cm, with 6 or more
+    # 4-12 cm. With the paper's 10 mm bound four exact keypoints of ten are a good pose (a rendered bag's first
+    # frame, 2 cm), so the fixed bound keeps min_inliers alone. 0: off
+    min_inlier_share: float = 0.5
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.min_inlier_share < 1.0:
+            raise ValueError(f"min_inlier_share must be in [0, 1), got {self.min_inlier_share}")
         if self.keypoint_sigma_px_at_912 is not None and not self.keypoint_sigma_px_at_912 > 0:
             raise ValueError(f"keypoint_sigma_px_at_912 must be > 0 (or None), got {self.keypoint_sigma_px_at_912}")
         if self.depth_sigma_k_per_m is not None and not self.depth_sigma_k_per_m > 0:
@@ -144,6 +154,10 @@ class TargetEstimator:
                 points[:, 2], cfg.registration, depth_k or 0.0, cfg.depth_bound_sigmas, pixel_sigma_rad
             )
         reg = register(self.object_model.keypoints_m, points, cfg.registration, bounds, sigmas)
+        if pixel_sigma_rad is not None and reg.valid and reg.num_inliers < cfg.min_inlier_share * n_det:
+            reg = replace(  # no consensus: most detected keypoints disagree with the pose
+                reg, valid=False, reason=f"{reg.num_inliers} inliers of {n_det} detected keypoints (fewer than half)"
+            )
         if reg.valid and self.object_model.symmetries:
             reg = self._nearest_equivalent(reg, frame.stamp_s, T_world_camera)
         t2 = time.perf_counter()

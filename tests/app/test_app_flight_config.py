@@ -226,3 +226,11 @@ def test_campaign_set_overrides_reach_every_flight_and_are_part_of_its_identity(
     )  # the same campaign resumes
     with pytest.raises(FlightInputError, match="other parameters"):
         run_campaign(["medkit"], [0.5], trials=1, mode="mocap", out=out, sets={"mission.log_rate_hz": 20.0})
+
+
+def test_the_consensus_share_reaches_the_estimator_and_a_bad_one_is_refused():
+    cfg = load_flight_config(sets={"perception.min_inlier_share": 0.6})
+    assert cfg.perception.estimator().min_inlier_share == 0.6
+    assert load_flight_config().perception.estimator().min_inlier_share == 0.5
+    with pytest.raises(ConfigError, match=r"perception: min_inlier_share must be in \[0, 1\), got 1.5"):
+        load_flight_config(sets={"perception.min_inlier_share": 1.5})

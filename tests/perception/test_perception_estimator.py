@@ -285,3 +285,36 @@ def test_the_calibrated_oracle_registers_most_frames_when_its_error_is_stated():
     untold = valid_share(EstimatorConfig())
     assert told >= 0.9, (told, untold)
     assert untold < 0.6, (told, untold)
+
+
+class _MostlyElsewhere:
+    """The oracle's exact keypoints, of which all but ``keep`` are scattered onto other things: 20-60 px away and
+    0.2-0.6 m deeper, each its own way (the detector's keypoints on the table beside a small, far target)."""
+
+    def __init__(self, keep: int):
+        self.inner, self.keep = _oracle(pixel_sigma_px=0.0, depth_sigma_m=0.0), keep
+        rng = np.random.default_rng(2)
+        n = 10 - keep
+        ang = rng.uniform(0, 2 * np.pi, n)
+        self.duv = rng.uniform(20, 60, n)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+        self.dz = rng.uniform(0.2, 0.6, n)
+
+    def detect(self, frame, T_world_camera=None):
+        kp = self.inner.detect(frame, T_world_camera)
+        uv, depth = kp.uv_px.copy(), kp.depth_m.copy()
+        uv[self.keep :] += self.duv
+        depth[self.keep :] += self.dz
+        return type(kp)(uv, kp.confidence, depth)
+
+
+@pytest.mark.parametrize("keep, status", [(4, "registration_invalid"), (6, "reset")])
+def test_with_widened_bounds_a_pose_needs_half_the_detected_keypoints(keep, status):
+    """Told the detector's pixel error (5.7 px at 912: bounds of ~3 cm at 2 m), a pose that four of ten keypoints
+    agree on is refused, six of ten is a measurement; without the pixel term (the paper's 10 mm bound) the four
+    still make a pose, as they do with the rule off."""
+    told = EstimatorConfig(keypoint_sigma_px_at_912=5.66)
+    rec = _run(_MostlyElsewhere(keep), 0.05, config=told)[0][2]
+    assert rec.status == status and rec.num_detected == 10
+    assert _run(_MostlyElsewhere(keep), 0.05, config=EstimatorConfig())[0][2].status == "reset"
+    off = EstimatorConfig(keypoint_sigma_px_at_912=5.66, min_inlier_share=0.0)
+    assert _run(_MostlyElsewhere(keep), 0.05, config=off)[0][2].status == "reset"

@@ -47,7 +47,11 @@ def test_perceive_with_oracle_writes_estimates_overlays_and_errors(cli, synth, t
     assert np.median(meas) < 0.02
     assert summary["errors_vs_distance"] and all(b["frames"] > 0 for b in summary["errors_vs_distance"])
     flight = read_flight(out / "flight")
-    assert len(flight.target_estimate.t_s) == 8 and len(flight.target_ground_truth.t_s) == 8
+    # an estimate in every frame from the first registered one (the oracle's stated error widens the bounds, and
+    # then a pose needs half the keypoints: this bag's first frame has 4 of 10 within them and is refused)
+    first = next(i for i, r in enumerate(rows) if r["status"] in ("ok", "reset"))
+    assert first <= 1 and all(r["status"] in ("ok", "reset", "gated") for r in rows[first:])
+    assert len(flight.target_estimate.t_s) == 8 - first and len(flight.target_ground_truth.t_s) == 8
     assert len(flight.target_measurements.t_s) == sum(bool(r["meas_x"]) for r in rows)
 
 
