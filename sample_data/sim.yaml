@@ -36,12 +36,12 @@ wind:                                   # first-order Gauss-Markov gusts (Dryden
   gust_sigma_m_s: [0.8124, 0.8124, 0.4062]   # FITTED (horizontal; vertical x0.5, MIL-F-8785C low altitude): tracking 5 cm, 0.04509 m/s (paper ~5 cm, ~0.05 m/s)
   gust_time_constant_s: 2.0          # ours: indoor recirculation / outdoor gusts, L / V of a few m at ~1 m/s
 detector:                               # oracle keypoints stand in for the shipped detector: MEASURED on its in-flight
-                                        # keypoint errors (out/detector_errors: 24 flights, 216 keypoint tracks, 24142 detections; fly.sim.detector.fit_detector_errors;
+                                        # keypoint errors (out/detector_errors_taylor_consensus: 18 flights, 162 keypoint tracks, 15348 detections; fly.sim.detector.fit_detector_errors;
                                         # the flights: `softdrone fly campaign --mode vision --keypoints model`, command in benchmarks/RESULTS.md)
-  pixel_sigma_px: 6.23               # MEASURED: white scatter per axis (px at 1280 width)
-  keypoint_bias_px: 4.925            # MEASURED: per-flight persistent offset per axis; checks, not fitted: target yaw at the trajectory start 3.55 deg RMS (paper ~6 deg); position max 5.021 cm (paper up to 5 cm), tilt median 6.417 / max 44.48 deg (paper < 10 deg)
-  outlier_prob: 0.1343                # MEASURED: detections > 30 px off at the 912 width, as uniform-disc outliers
-  dropout_prob: 0.002685                # MEASURED: keypoints in the detector's crop it did not report
+  pixel_sigma_px: 5.127               # MEASURED: white scatter per axis (px at 1280 width)
+  keypoint_bias_px: 4.836            # MEASURED: per-flight persistent offset per axis; checks, not fitted: target yaw at the trajectory start 3.432 deg RMS (paper ~6 deg); position max 5.361 cm (paper up to 5 cm), tilt median 6.182 / max 42.83 deg (paper < 10 deg)
+  outlier_prob: 0.1358                # MEASURED: detections > 30 px off at the 912 width, as uniform-disc outliers
+  dropout_prob: 0.004346                # MEASURED: keypoints in the detector's crop it did not report
   depth_sigma_m: 0.003
   depth_scale_sigma: 0.005           # ours, within the D455 datasheet's < 2 % depth RMS error at 4 m
 calibration:                            # provenance (recorded in every flight.yaml; no effect on the simulation)
@@ -49,6 +49,6 @@ calibration:                            # provenance (recorded in every flight.y
   date: '2026-12-17'
   seeds: 16
   fitted: {vio_bias_sigma_m_s: 1.0e-05, vio_bias_sigma_per_speed: 0.01342, gust_sigma_m_s: 0.8124}
-  detector_measured: {source: 'out/detector_errors', flights: 24, keypoint_tracks: 216, detections: 24142, pixel_sigma_px: 6.23, keypoint_bias_px: 4.925, outlier_prob: 0.1343, dropout_prob: 0.002685}
+  detector_measured: {source: 'out/detector_errors_taylor_consensus', flights: 18, keypoint_tracks: 162, detections: 15348, pixel_sigma_px: 5.127, keypoint_bias_px: 4.836, outlier_prob: 0.1358, dropout_prob: 0.004346}
   paper: {vio_drift_0_5_m_s_m: 0.02, vio_drift_3_m_s_m: 0.07, tracking_position_m: 0.05}
-  surrogate: {vio_drift_0_5_m_s_m: 0.02118, vio_drift_3_m_s_m: 0.066, vio_drift_aligned_0_5_m_s_m: 0.008402, vio_drift_aligned_3_m_s_m: 0.03305, tracking_position_m: 0.05, tracking_velocity_m_s: 0.04509, target_yaw_deg: 3.55, target_position_max_m: 0.05021, target_tilt_median_deg: 6.417, target_tilt_max_deg: 44.48}
+  surrogate: {vio_drift_0_5_m_s_m: 0.02118, vio_drift_3_m_s_m: 0.066, vio_drift_aligned_0_5_m_s_m: 0.008402, vio_drift_aligned_3_m_s_m: 0.03305, tracking_position_m: 0.05, tracking_velocity_m_s: 0.04509, target_yaw_deg: 3.432, target_position_max_m: 0.05361, target_tilt_median_deg: 6.182, target_tilt_max_deg: 42.83}

@@ -51,8 +51,8 @@ class EstimatorConfig:
     # of the detected keypoints among its inliers (those without a depth count against it): the widened bounds make
     # a chance consensus of three or four points easy. Ours, measured on flights on the shipped detector
     # (2026-12-17, 672 registrations): with 3 or 4 inliers of 10 the pose was 80-94 cm off in the median (the
-    # keypoints on the table beside a 16 cm box seen from 3.6 m, bounds ~10 cm), with 5 8 cm, with 6 or more
-    # 4-12 cm. With the paper's 10 mm bound four exact keypoints of ten are a good pose (a rendered bag's first
+    # keypoints on the table beside a 16 cm box seen from 3.6 m, bounds ~10 cm), with 5 of 10 8 cm, with 6 or
+    # more 4-12 cm. With the paper's 10 mm bound four exact keypoints of ten are a good pose (a rendered bag's first
     # frame, 2 cm), so the fixed bound keeps min_inliers alone. 0: off
     min_inlier_share: float = 0.5
 
@@ -156,7 +156,9 @@ class TargetEstimator:
         reg = register(self.object_model.keypoints_m, points, cfg.registration, bounds, sigmas)
         if pixel_sigma_rad is not None and reg.valid and reg.num_inliers < cfg.min_inlier_share * n_det:
             reg = replace(  # no consensus: most detected keypoints disagree with the pose
-                reg, valid=False, reason=f"{reg.num_inliers} inliers of {n_det} detected keypoints (fewer than half)"
+                reg,
+                valid=False,
+                reason=f"{reg.num_inliers} inliers of {n_det} detected keypoints (< {cfg.min_inlier_share:g} of them)",
             )
         if reg.valid and self.object_model.symmetries:
             reg = self._nearest_equivalent(reg, frame.stamp_s, T_world_camera)
