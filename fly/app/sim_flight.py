@@ -281,7 +281,18 @@ def fly_simulated(
 
     def metadata(run: FlightRun) -> FlightMetadata:
         return _metadata(
-            cfg, run, obj, gripper, world, vehicle, prior, T_world_obj, time.perf_counter() - wall0, camera, scored
+            cfg,
+            run,
+            obj,
+            gripper,
+            world,
+            vehicle,
+            prior,
+            T_world_obj,
+            time.perf_counter() - wall0,
+            camera,
+            scored,
+            tracker,
         )
 
     run = fly_one(cfg, parts, out, overwrite, lambda res: _verdict(res, gripper, world, vehicle), metadata)
@@ -316,6 +327,7 @@ def _metadata(
     wall_s: float,
     camera,
     scored=None,
+    tracker=None,
 ) -> FlightMetadata:
     spec, res = cfg.flight, run.result
     return FlightMetadata(
@@ -351,6 +363,8 @@ def _metadata(
             "camera_frames": 0 if camera is None else camera.frames,
             # the detector's in-flight keypoint errors against the renderer's truth (fly.perception.keypoint_error)
             "keypoint_error": None if scored is None else scored.meter.summary(),
+            # frames per perception status (fly.perception.estimator.TargetEstimator.status_summary)
+            "perception": tracker.status_summary() if hasattr(tracker, "status_summary") else None,
             "sim_time_s": res.t_end_s - res.t_start_s,
             "wall_time_s": wall_s,
             "mission_wall_s": run.mission_wall_s,

@@ -10,6 +10,7 @@ leaves a :class:`~fly.perception.types.MeasurementRecord` in :attr:`last_record`
 
 from __future__ import annotations
 
+import collections
 import pathlib
 import time
 from collections.abc import Callable
@@ -114,6 +115,17 @@ class TargetEstimator:
         self.smoother = TargetSmoother(self.config.smoother)
         self.last_record: MeasurementRecord | None = None
         self.last_keypoints: Keypoints | None = None
+        self.status_counts: collections.Counter[str] = collections.Counter()  # frames per final status
+        self.no_consensus = 0  # of the registration_invalid ones: refused by min_inlier_share
+
+    def status_summary(self) -> dict:
+        """Frames seen and their final statuses (``MeasurementRecord.status``), for the flight log: why a flight
+        lost its target is read from these (e.g. most frames refused for want of a consensus)."""
+        return {
+            "frames": int(sum(self.status_counts.values())),
+            "statuses": {k: int(v) for k, v in sorted(self.status_counts.items())},
+            "no_consensus": int(self.no_consensus),
+        }
 
     def measure(self, frame: CameraFrame, T_world_body: SE3) -> MeasurementRecord:
         """Keypoints -> 3D -> registration -> world pose for one frame (no smoothing)."""
@@ -155,6 +167,7 @@ class TargetEstimator:
             )
         reg = register(self.object_model.keypoints_m, points, cfg.registration, bounds, sigmas)
         if pixel_sigma_rad is not None and reg.valid and reg.num_inliers < cfg.min_inlier_share * n_det:
+            self.no_consensus += 1
             reg = replace(  # no consensus: most detected keypoints disagree with the pose
                 reg,
                 valid=False,
@@ -230,6 +243,7 @@ class TargetEstimator:
                 timings,
             )
         self.last_record = rec
+        self.status_counts[rec.status] += 1
         return self.smoother.estimate(frame.stamp_s)
 
     def reset(self) -> None:
@@ -237,6 +251,8 @@ class TargetEstimator:
         self.smoother = TargetSmoother(self.config.smoother)
         self.last_record = None
         self.last_keypoints = None
+        self.status_counts.clear()
+        self.no_consensus = 0
 
     def predict(self, t_s: float) -> TargetEstimate | None:
         """The estimate extrapolated to ``t_s`` under constant body twist; None before the first measurement."""

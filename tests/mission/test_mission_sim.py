@@ -18,6 +18,7 @@ def test_mocap_mission_grasps_the_medkit_and_logs_every_topic(tmp_path):
     f = fl.read_flight(res.log_dir)
     m = f.metadata
     assert m["outcome"] == "success" and m["object"] == "medkit" and m["mode"] == "mocap" and m["seed"] == 3
+    assert m["perception"] is None  # no camera in mocap mode
     errs, bounds = np.abs(m["grasp"]["errors_m"]), np.array(m["grasp"]["bounds_m"])
     assert np.all(errs <= bounds) and m["vehicle"]["refused_setpoints"] == 0
     names = _names(f)
@@ -41,6 +42,9 @@ def test_vision_mission_with_oracle_keypoints_succeeds_and_logs_measurements(tmp
     assert res.success, res.reason
     f = fl.read_flight(res.log_dir)
     assert len(f.target_measurements) > 20 and f.metadata["camera_frames"] > 20
+    perc = f.metadata["perception"]  # frames per status, as the estimator saw them
+    assert perc["frames"] == f.metadata["camera_frames"] == sum(perc["statuses"].values())
+    assert perc["statuses"]["ok"] + perc["statuses"].get("reset", 0) >= len(f.target_measurements) - 1
     # the plan used the perception estimate, a few cm from the truth (not the prior). The truth as the vehicle sees
     # it: shifted by the vehicle's own estimate error at the plan (the VIO drift since take-off, which the target
     # measurement carries too; issue 14 made that drift realistic, ~5-10 cm after a transit)

@@ -318,3 +318,20 @@ def test_with_widened_bounds_a_pose_needs_half_the_detected_keypoints(keep, stat
     assert _run(_MostlyElsewhere(keep), 0.05, config=EstimatorConfig())[0][2].status == "reset"
     off = EstimatorConfig(keypoint_sigma_px_at_912=5.66, min_inlier_share=0.0)
     assert _run(_MostlyElsewhere(keep), 0.05, config=off)[0][2].status == "reset"
+
+
+def test_the_estimator_counts_its_frames_by_status_and_the_consensus_refusals():
+    est = TargetEstimator(
+        load_object("medkit"), _MostlyElsewhere(4), T_BODY_CAMERA, EstimatorConfig(keypoint_sigma_px_at_912=5.66)
+    )
+    for i in range(3):
+        est.update(CameraFrame(i / 30, CAM), _body_pose(i / 30, constant_velocity_target))
+    away = SE3.from_yaw(np.pi, _body_pose(0.1, constant_velocity_target).t)
+    est.update(CameraFrame(0.1, CAM), away)
+    assert est.status_summary() == {
+        "frames": 4,
+        "statuses": {"no_keypoints": 1, "registration_invalid": 3},
+        "no_consensus": 3,
+    }
+    est.reset()
+    assert est.status_summary() == {"frames": 0, "statuses": {}, "no_consensus": 0}
