@@ -83,8 +83,7 @@ class PerceptionConfig:
     min_inlier_share: float = EstimatorConfig.min_inlier_share
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.min_inlier_share < 1.0:
-            raise ValueError(f"min_inlier_share must be in [0, 1), got {self.min_inlier_share}")
+        self.estimator()  # EstimatorConfig checks its fields: a bad value is refused when the config loads
 
     def estimator(self) -> EstimatorConfig:
         return EstimatorConfig(
